@@ -1,0 +1,36 @@
+# sweep: every target installs what it needs into .venv first.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+CONFIG ?= configs/example-fighter.toml
+JOBS   ?= 2
+
+.PHONY: install test sweep databases bench studies clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,nastran]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+sweep: $(STAMP)
+	$(VENV)/bin/sweep run $(CONFIG) --jobs $(JOBS)
+	$(VENV)/bin/sweep report $(CONFIG)
+
+databases: $(STAMP)
+	for r in databases/*.toml; do $(VENV)/bin/sweep build $$r || exit $$?; done
+
+bench: $(STAMP)
+	$(PY) -m sweep.bench --write BENCHMARKS.md
+
+studies: $(STAMP)
+	$(PY) scripts/study_fictitious_mass.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache
