@@ -16,7 +16,7 @@ import scipy.sparse as sp
 from ..errors import ModelError
 from .elements import BeamSection, beam_matrices, concentrated_mass_matrix
 
-__all__ = ["FEModel", "StructureBuilder", "dof_labels"]
+__all__ = ["FEModel", "StructureBuilder", "dof_labels", "rigid_row"]
 
 
 def dof_labels(dofs: np.ndarray, rows) -> str:
@@ -107,11 +107,11 @@ class FEModel:
         pos = {int(g): x - origin for g, x in zip(self.grid_ids, self.grid_xyz)}
         R = np.zeros((self.size, 6))
         for i, (g, c) in enumerate(self.dofs):
-            R[i] = _rigid_row(pos[int(g)], int(c))
+            R[i] = rigid_row(pos[int(g)], int(c))
         return R
 
 
-def _rigid_row(r: np.ndarray, component: int) -> np.ndarray:
+def rigid_row(r: np.ndarray, component: int) -> np.ndarray:
     """Row of the rigid-body transformation for one DOF at position r."""
     row = np.zeros(6)
     if component <= 3:

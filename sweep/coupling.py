@@ -1,0 +1,609 @@
+"""The coupling eigenproblem, Eq. 18 with Eqs. 19-23, and recovery (Eqs. 9, 12, 16).
+
+For a loading (a store, or nothing, at every station) the unknowns are
+xi = [xi_A; xi_B(1); xi_B(2); ...], one block of clamped-mode coordinates per
+loaded station, and
+
+    M_c = | m_A + sum_s Psi_I(s)^T (m_R(s) - M_F(s)) Psi_I(s)   Psi_I(s)^T m_RB(s) ... |
+          | m_RB(s)^T Psi_I(s)                                  m_B(s)                 |
+    K_c = diag(w_A^2 m_A, w_B(s)^2 m_B(s), ...)
+
+The sum runs over every station; an empty station has m_R = 0, which unloads
+its fictitious mass (Eq. 23).  K_c x = w^2 M_c x is solved in an equivalent,
+cheaper form: K_c vanishes on the r aircraft rigid-body coordinates, so for
+w != 0 the first block row gives x_R = -M_RR^-1 M_RE x_E exactly (static
+condensation of the rigid coordinates) and
+
+    D_E x_E = w^2 (M_EE - M_ER M_RR^-1 M_RE) x_E,   D_E = diag of K_c on E,
+
+which with y = D_E^(1/2) x_E is the *standard* symmetric eigenproblem
+
+    D_E^-1/2 Mt D_E^-1/2 y = (1 / w^2) y.
+
+It needs no Cholesky factor and no back-transformation of the generalized
+problem and runs stacked (numpy's batched syevd) over many configurations at
+once.  The coupled rigid-body modes are x = [x_R; 0] (w = 0), M_c-orthonormal
+by a Cholesky factor of M_RR (Gram-Schmidt in the order of the aircraft's
+rigid modes).  :meth:`Coupler.solve` with ``method="generalized"`` solves
+Eq. 18 as written with LAPACK dsygvd, for cross-checking.
+
+Coupler is the set-up-once, solve-many object: every n x n product
+Psi_I^T m_R Psi_I and Psi_I^T m_RB of every (station, store) pair is formed
+once, so a configuration costs an O(n^2) assembly and one small eigensolve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sl
+
+from .entities import AircraftModes, ReducedStore
+from .errors import ModelError
+
+__all__ = ["Coupler", "CoupledModes", "BatchModes", "EMPTY"]
+
+#: store index meaning "no store at this station"
+EMPTY = -1
+
+
+@dataclass(frozen=True)
+class CoupledModes:
+    """All modes of one configuration (Eq. 18).
+
+    Attributes
+    ----------
+    omega : (Nc,) rad/s ascending (rigid-body modes exactly 0)
+    frequency_hz : (Nc,)
+    X : (Nc, Nc) mode shapes in generalized coordinates, X^T M_c X = I
+    M, K : the coupled matrices M_c (Nc x Nc) and diag(K_c) (Nc,)
+    blocks : station name -> slice of its xi_B(s) rows in xi
+    loading : station name -> store name or None
+    n_aircraft : n, the rows of xi_A
+    """
+
+    omega: np.ndarray
+    X: np.ndarray
+    M: np.ndarray
+    K: np.ndarray
+    blocks: dict
+    loading: dict
+    n_aircraft: int
+    n_rigid: int
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        return self.omega / (2.0 * np.pi)
+
+    @property
+    def xi_A(self) -> np.ndarray:
+        return self.X[: self.n_aircraft]
+
+
+@dataclass(frozen=True)
+class BatchModes:
+    """The lowest modes of a stack of configurations (the sweep's hot path).
+
+    Every array has a first axis over configurations, in input order, and a
+    second over modes (rigid-body modes first).
+
+    Attributes
+    ----------
+    frequency_hz : (B, m) Hz
+    generalized_mass : (B, m) kg, with each mode scaled to unit maximum
+        displacement over the output translations (the paper's Eq. 25 basis)
+    label : (B, m) index into ``Coupler.reference_labels`` (-1: none)
+    label_mac : (B, m) mass-weighted MAC with that reference mode
+    store_energy_fraction : (B, m) share of the mode's kinetic energy in the stores
+    station_max : (B, m) index of the station whose store holds most of it (-1: no store)
+    ok : (B,) False where the configuration failed; message says why
+    X : (B, Nmax, m) mode shapes in generalized coordinates when asked for
+    """
+
+    frequency_hz: np.ndarray
+    generalized_mass: np.ndarray
+    label: np.ndarray
+    label_mac: np.ndarray
+    store_energy_fraction: np.ndarray
+    station_max: np.ndarray
+    ok: np.ndarray
+    message: tuple
+    X: np.ndarray | None = None
+
+
+class Coupler:
+    """Set up once per aircraft case and store catalogue; solve any loading.
+
+    Parameters
+    ----------
+    modes : aircraft modes with fictitious masses (Eqs. 1-3)
+    stores : the reduced catalogue (Eqs. 5-7, 14, 15)
+    fits : station name -> names of the stores it may carry; default: the
+        stores whose interface kind equals the station's
+    clean_modes, clean_labels : reference shapes for mode tracking, (n, q) in
+        xi_A coordinates, and their names; default: the all-empty loading's
+        modes below half the highest aircraft-mode frequency (the ones the
+        basis resolves well), named by the aircraft-mode labels
+    """
+
+    def __init__(
+        self,
+        modes: AircraftModes,
+        stores: list[ReducedStore],
+        *,
+        fits: dict[str, list[str]] | None = None,
+        clean_modes: np.ndarray | None = None,
+        clean_labels: list[str] | None = None,
+    ):
+        self.modes = modes
+        self.stores = list(stores)
+        self.store_index = {s.name: i for i, s in enumerate(self.stores)}
+        if len(self.store_index) != len(self.stores):
+            raise ModelError("store catalogue has duplicate names")
+        self.stations = tuple(modes.stations)
+        S = len(self.stations)
+        n = modes.n_modes
+        r = modes.n_rigid
+        if r == 0:
+            raise ModelError(
+                f"aircraft case '{modes.case}' has no rigid-body modes; the coupling expects a free "
+                f"(free-free or half-model) aircraft"
+            )
+        if np.any(modes.omega[:r] != 0.0) or np.any(modes.omega[r:] <= 0.0):
+            raise ModelError(f"aircraft case '{modes.case}': the first {r} modes must be rigid (w = 0), the rest elastic")
+        self.n, self.r, self.S = n, r, S
+        mA = np.asarray(modes.gen_mass, dtype=float)
+        PsiI = np.asarray(modes.psi_interface, dtype=float)
+        MF = np.asarray(modes.fictitious_mass, dtype=float)
+        # m_A - sum_s Psi_I^T M_F Psi_I : the aircraft with every dummy store unloaded
+        self.M0 = np.diag(mA) - np.einsum("sai,sab,sbj->ij", PsiI, MF, PsiI)
+        self.M0 = 0.5 * (self.M0 + self.M0.T)
+        self.kA = modes.omega**2 * mA
+        kinds = modes.station_kinds or (None,) * S
+        if fits is None:
+            fits = {
+                st: [s.name for s in self.stores if kinds[i] is None or s.kind == kinds[i]]
+                for i, st in enumerate(self.stations)
+            }
+        self.fits = {}
+        for st in self.stations:
+            names = list(fits.get(st, []))
+            for nm in names:
+                if nm not in self.store_index:
+                    raise ModelError(f"station '{st}': unknown store '{nm}'")
+            self.fits[st] = [self.store_index[nm] for nm in names]
+        # per (station, store): the n x n and n x k blocks of Eq. 18
+        self._A = {}
+        self._C = {}
+        for si, st in enumerate(self.stations):
+            P = PsiI[si]
+            for b in self.fits[st]:
+                s = self.stores[b]
+                A = P.T @ s.m_R @ P
+                self._A[si, b] = 0.5 * (A + A.T)
+                self._C[si, b] = P.T @ s.m_RB
+        self.k = np.array([s.n_modes for s in self.stores], dtype=np.int64)
+        # stacked per station, slot 0 = empty, every store block zero-padded to the
+        # station's largest; a group of equal block sizes slices the padding off
+        self._slot = []
+        self._st = []
+        for si, st in enumerate(self.stations):
+            idx = self.fits[st]
+            slot = np.full(len(self.stores) + 1, -1, dtype=np.int64)  # store index + 1 -> slot
+            slot[0] = 0
+            for j, b in enumerate(idx):
+                slot[b + 1] = j + 1
+            self._slot.append(slot)
+            kmax = max([int(self.k[b]) for b in idx] or [0])
+            rows = max([self.stores[b].psi_RB_out.shape[0] for b in idx] or [0])
+            ns = len(idx) + 1
+            T = {
+                "A": np.zeros((ns, n, n)),
+                "C": np.zeros((ns, n, kmax)),
+                "mB": np.ones((ns, kmax)),
+                "kB": np.ones((ns, kmax)),
+                "mR": np.zeros((ns, 6, 6)),
+                "mRB": np.zeros((ns, 6, kmax)),
+                "outRB": np.zeros((ns, rows, 6)),
+                "outB": np.zeros((ns, rows, kmax)),
+                "ref": np.zeros(ns, dtype=np.int64),
+            }
+            for j, b in enumerate(idx, start=1):
+                sb = self.stores[b]
+                kb = int(self.k[b])
+                T["A"][j] = self._A[si, b]
+                T["C"][j, :, :kb] = self._C[si, b]
+                T["mB"][j, :kb] = sb.m_B
+                T["kB"][j, :kb] = sb.omega_B**2 * sb.m_B
+                T["mR"][j] = sb.m_R
+                T["mRB"][j, :, :kb] = sb.m_RB
+                T["outRB"][j, : sb.psi_RB_out.shape[0]] = sb.psi_RB_out
+                T["outB"][j, : sb.psi_B_out.shape[0], :kb] = sb.psi_B_out
+            self._st.append(T)
+        self._build_references(clean_modes, clean_labels)
+
+    # ------------------------------------------------------------- set-up
+    def _build_references(self, clean_modes, clean_labels):
+        if clean_modes is None:
+            clean = self.solve({})
+            keep = clean.omega <= 0.5 * self.modes.omega.max()
+            clean_modes = clean.X[: self.n][:, keep]
+            if clean_labels is None:
+                # the coupled rigid-body modes are the aircraft's (same order);
+                # elastic clean modes are numbered until a database names them
+                clean_labels = [
+                    self.modes.labels[j] if j < self.r else f"C{j + 1:02d}" for j in np.nonzero(keep)[0]
+                ]
+        clean_modes = np.asarray(clean_modes, dtype=float)
+        if clean_labels is None:
+            clean_labels = [f"clean {i + 1:02d}" for i in range(clean_modes.shape[1])]
+        self.clean_modes = clean_modes
+        labels = list(clean_labels)
+        self._ref_offset = {}
+        for si, st in enumerate(self.stations):
+            for b in self.fits[st]:
+                s = self.stores[b]
+                self._ref_offset[si, b] = len(labels)
+                self._st[si]["ref"][self._slot[si][b + 1]] = len(labels)
+                labels += [f"{st} {s.name} {ml}" for ml in s.mode_labels]
+        self.reference_labels = tuple(labels)
+        self.n_clean_refs = clean_modes.shape[1]
+
+    # ------------------------------------------------------------- inputs
+    def encode(self, loading: dict) -> np.ndarray:
+        """Station -> store name (or None/"empty") as an (S,) array of store
+        indices, EMPTY for an empty station."""
+        out = np.full(self.S, EMPTY, dtype=np.int64)
+        for st, name in loading.items():
+            if st not in self.stations:
+                raise ModelError(f"unknown station '{st}'; stations are {list(self.stations)}")
+            if name in (None, "", "empty"):
+                continue
+            if name not in self.store_index:
+                raise ModelError(f"unknown store '{name}' at station '{st}'")
+            b = self.store_index[name]
+            if b not in self.fits[st]:
+                raise ModelError(f"store '{name}' does not fit station '{st}'")
+            out[self.stations.index(st)] = b
+        return out
+
+    def _layout(self, code) -> tuple[list, int]:
+        offs = []
+        o = self.n
+        for si in range(self.S):
+            b = int(code[si])
+            k = 0 if b == EMPTY else int(self.k[b])
+            offs.append((o, k))
+            o += k
+        return offs, o
+
+    def assemble(self, loading) -> tuple[np.ndarray, np.ndarray, list]:
+        """M_c (Nc x Nc) and diag K_c (Nc,) of Eq. 18 for one loading, with the
+        (offset, size) of each station's xi_B block."""
+        code = self.encode(loading) if isinstance(loading, dict) else np.asarray(loading, dtype=np.int64)
+        offs, N = self._layout(code)
+        n = self.n
+        M = np.zeros((N, N))
+        K = np.zeros(N)
+        M[:n, :n] = self.M0
+        K[:n] = self.kA
+        for si, (o, k) in enumerate(offs):
+            b = int(code[si])
+            if b == EMPTY:
+                continue
+            if b not in self.fits[self.stations[si]]:
+                raise ModelError(f"store '{self.stores[b].name}' does not fit station '{self.stations[si]}'")
+            s = self.stores[b]
+            M[:n, :n] += self._A[si, b]
+            if k:
+                C = self._C[si, b]
+                M[:n, o : o + k] = C
+                M[o : o + k, :n] = C.T
+                M[o : o + k, o : o + k] = np.diag(s.m_B)
+                K[o : o + k] = s.omega_B**2 * s.m_B
+        return M, K, offs
+
+    # ------------------------------------------------------------- single
+    def solve(self, loading, method: str = "condensed") -> CoupledModes:
+        """All modes of one loading (dict station -> store name, or an encoded array).
+
+        ``method="condensed"`` (default) solves the rigid-condensed standard
+        form described in the module docstring; ``"generalized"`` solves
+        K_c x = w^2 M_c x with LAPACK dsygvd as Eq. 18 is written.
+        """
+        code = self.encode(loading) if isinstance(loading, dict) else np.asarray(loading, dtype=np.int64)
+        M, K, offs = self.assemble(code)
+        if method == "generalized":
+            w2, X = sl.eigh(np.diag(K), M, driver="gvd")
+            w2 = np.where(np.arange(len(w2)) < self.r, 0.0, w2)
+        elif method == "condensed":
+            w2, X = _condensed_eigh(M[None], K[None], self.r)
+            w2, X = w2[0], X[0]
+        else:
+            raise ValueError(f"unknown method {method!r}")
+        blocks = {self.stations[si]: slice(o, o + k) for si, (o, k) in enumerate(offs) if int(code[si]) != EMPTY}
+        named = {
+            st: (None if int(code[si]) == EMPTY else self.stores[int(code[si])].name) for si, st in enumerate(self.stations)
+        }
+        return CoupledModes(
+            omega=np.sqrt(np.maximum(w2, 0.0)), X=X, M=M, K=K, blocks=blocks, loading=named, n_aircraft=self.n, n_rigid=self.r
+        )
+
+    def recover_output(self, sol: CoupledModes) -> tuple[np.ndarray, dict]:
+        """Discrete output translations of every mode (Eqs. 9, 12, 16).
+
+        Returns (u_A, {station: u_store}): u_A = Psi_out xi_A on the aircraft's
+        output rows; for a store, xi_RB = Psi_I xi_A (Eq. 16) and
+        u = Psi_RB_out xi_RB + Psi_B_out xi_B (Eq. 12).
+        """
+        xa = sol.X[: self.n]
+        uA = self.modes.psi_output @ xa
+        ustores = {}
+        for si, st in enumerate(self.stations):
+            name = sol.loading[st]
+            if name is None:
+                continue
+            s = self.stores[self.store_index[name]]
+            xrb = self.modes.psi_interface[si] @ xa  # Eq. 16
+            u = s.psi_RB_out @ xrb
+            if st in sol.blocks:
+                u = u + s.psi_B_out @ sol.X[sol.blocks[st]]
+            ustores[st] = u
+        return uA, ustores
+
+    # ------------------------------------------------------------- batched
+    @property
+    def padded_layout(self) -> dict:
+        """Station -> slice of its xi_B slot in the padded layout of
+        :meth:`solve_batch` (each slot as large as the station's largest store;
+        a store with fewer modes uses the first rows of its slot)."""
+        out = {}
+        o = self.n
+        for si, st in enumerate(self.stations):
+            k = self._st[si]["C"].shape[2]
+            out[st] = slice(o, o + k)
+            o += k
+        return out
+
+    def _assemble_padded(self, codes: np.ndarray):
+        """M_c, diag K_c and the used-coordinate mask of a stack, padded layout."""
+        G = codes.shape[0]
+        n = self.n
+        lay = self.padded_layout
+        Np = n + sum(sl_.stop - sl_.start for sl_ in lay.values())
+        M = np.zeros((G, Np, Np))
+        K = np.ones((G, Np))
+        used = np.zeros((G, Np), dtype=bool)
+        used[:, :n] = True
+        A = np.broadcast_to(self.M0, (G, n, n)).copy()
+        K[:, :n] = self.kA
+        slots = np.empty((G, self.S), dtype=np.int64)
+        for si, st in enumerate(self.stations):
+            T = self._st[si]
+            slot = self._slot[si][codes[:, si] + 1]
+            slots[:, si] = slot
+            A += T["A"][slot]  # Eq. 23: Psi_I^T m_R Psi_I (zero for an empty station)
+            o = lay[st].start
+            k = lay[st].stop - o
+            if k == 0:
+                continue
+            C = T["C"][slot]  # Eq. 22: Psi_I^T m_RB, zero-padded
+            M[:, :n, o : o + k] = C
+            M[:, o : o + k, :n] = np.swapaxes(C, 1, 2)
+            idx = np.arange(o, o + k)
+            M[:, idx, idx] = T["mB"][slot]  # Eq. 20
+            K[:, o : o + k] = T["kB"][slot]  # Eq. 21
+            kb = np.where(codes[:, si] == EMPTY, 0, self.k[np.maximum(codes[:, si], 0)])
+            used[:, o : o + k] = np.arange(k)[None, :] < kb[:, None]
+        M[:, :n, :n] = A
+        return M, K, used, slots
+
+    def solve_batch(self, codes: np.ndarray, n_keep: int, *, keep_shapes: bool = False, chunk: int = 256) -> BatchModes:
+        """The lowest ``n_keep`` modes (rigid-body modes included) of every
+        configuration in ``codes`` ((B, S) store indices, EMPTY for none).
+
+        Each chunk of configurations is assembled in one padded layout
+        (:attr:`padded_layout`), each configuration's used coordinates are
+        gathered into compact stacks of equal size and solved together
+        (:func:`_condensed_eigh`; no dummy coordinates enter any eigenproblem),
+        and the modes are scattered back for stacked post-processing: unit
+        maximum displacement generalized masses (Eqs. 9, 12, 16, 25), store
+        kinetic-energy shares and mode labels by mass-weighted MAC.
+        A configuration whose matrices fail (not positive definite, NaN) gets
+        ``ok = False`` and a message; the others are unaffected.
+        """
+        codes = np.atleast_2d(np.asarray(codes, dtype=np.int64))
+        B = codes.shape[0]
+        if codes.shape[1] != self.S:
+            raise ModelError(f"configurations have {codes.shape[1]} stations, the aircraft has {self.S}")
+        m = int(n_keep)
+        ok = np.ones(B, dtype=bool)
+        msg = [""] * B
+        for si, st in enumerate(self.stations):
+            bad = (codes[:, si] < EMPTY) | (codes[:, si] >= len(self.stores))
+            bad |= self._slot[si][np.clip(codes[:, si], EMPTY, len(self.stores) - 1) + 1] < 0
+            for i in np.nonzero(bad)[0]:
+                ok[i] = False
+                b = codes[i, si]
+                name = self.stores[b].name if 0 <= b < len(self.stores) else f"#{b}"
+                msg[i] = f"store '{name}' does not fit station '{st}'"
+        out = {
+            "frequency_hz": np.full((B, m), np.nan),
+            "generalized_mass": np.full((B, m), np.nan),
+            "label": np.full((B, m), -1, dtype=np.int64),
+            "label_mac": np.full((B, m), np.nan),
+            "store_energy_fraction": np.full((B, m), np.nan),
+            "station_max": np.full((B, m), -1, dtype=np.int64),
+        }
+        Np = self.n + sum(s.stop - s.start for s in self.padded_layout.values())
+        Xall = np.full((B, Np, m), np.nan) if keep_shapes else None
+        good = np.nonzero(ok)[0]
+        for c0 in range(0, good.size, chunk):
+            rows = good[c0 : c0 + chunk]
+            res, failed = self._solve_chunk(codes[rows], m)
+            for j, why in failed.items():
+                ok[rows[j]] = False
+                msg[rows[j]] = why
+            live = np.array([j not in failed for j in range(rows.size)], dtype=bool)
+            for key in out:
+                out[key][rows[live]] = res[key][live]
+            if Xall is not None:
+                Xall[rows[live]] = res["X"][live]
+        return BatchModes(**out, ok=ok, message=tuple(msg), X=Xall)
+
+    def _solve_chunk(self, codes: np.ndarray, m: int):
+        G = codes.shape[0]
+        n, r = self.n, self.r
+        M, K, used, slots = self._assemble_padded(codes)
+        Np = M.shape[1]
+        X = np.zeros((G, Np, m))
+        w2 = np.zeros((G, m))
+        failed: dict[int, str] = {}
+        sizes = used.sum(axis=1)
+        for size in np.unique(sizes):
+            grp = np.nonzero(sizes == size)[0]
+            idx = np.nonzero(used[grp])[1].reshape(grp.size, size)  # used coordinates, in order
+            Mc = np.take_along_axis(np.take_along_axis(M[grp], idx[:, :, None], axis=1), idx[:, None, :], axis=2)
+            Kc = np.take_along_axis(K[grp], idx, axis=1)
+            try:
+                wg, Xg = _condensed_eigh(Mc, Kc, r, m)
+                solved = [(grp, idx, wg, Xg)]
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError):
+                solved = []
+                for j in range(grp.size):  # isolate the failing configurations
+                    try:
+                        wj, Xj = _condensed_eigh(Mc[j : j + 1], Kc[j : j + 1], r, m)
+                        solved.append((grp[j : j + 1], idx[j : j + 1], wj, Xj))
+                    except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+                        failed[int(grp[j])] = f"coupled eigensolution failed: {exc}"
+            for g_, i_, wg, Xg in solved:
+                mg = Xg.shape[2]
+                Xs = np.zeros((g_.size, Np, mg))
+                np.put_along_axis(Xs, i_[:, :, None], Xg, axis=1)
+                X[g_, :, :mg] = Xs
+                w2[g_, :mg] = wg
+                if mg < m:
+                    w2[g_, mg:] = np.nan
+        for j in np.nonzero(~np.all(np.isfinite(w2), axis=1))[0]:
+            failed.setdefault(int(j), "fewer coupled modes than asked, or non-finite values")
+        res = self._postprocess(M, X, w2, slots, codes)
+        res["X"] = X
+        return res, failed
+
+    def _postprocess(self, M, X, w2, slots, codes):
+        """Generalized masses at unit maximum displacement, store energy shares
+        and MAC labels for a padded stack (unused coordinates have X = 0)."""
+        G, Np, m = X.shape
+        n = self.n
+        lay = self.padded_layout
+        xa = X[:, :n, :]
+        po = self.modes.psi_output
+        umax = np.abs(po @ xa).max(axis=1) if po.size else np.zeros((G, m))  # Eq. 9 on output rows
+        W = M @ X  # M_c X for the mass-weighted MAC
+        num = (self.clean_modes.T @ W[:, :n, :]) ** 2  # (G, q, m)
+        den = np.sum((M[:, :n, :n] @ self.clean_modes) * self.clean_modes, axis=1)  # (G, q)
+        refs = [num / den[:, :, None]]
+        ref_index = [np.broadcast_to(np.arange(self.n_clean_refs), (G, self.n_clean_refs))]
+        energy = np.zeros((G, self.S, m))
+        PsiI = self.modes.psi_interface
+        for si, st in enumerate(self.stations):
+            T = self._st[si]
+            slot = slots[:, si]
+            z = PsiI[si] @ xa  # xi_RB = Psi_I xi_A, Eq. 16
+            e = np.sum(z * (T["mR"][slot] @ z), axis=1)
+            us = T["outRB"][slot] @ z
+            s_ = lay[st]
+            k = s_.stop - s_.start
+            if k:
+                xb = X[:, s_, :]
+                e += 2.0 * np.sum(z * (T["mRB"][slot] @ xb), axis=1)
+                e += np.sum(T["mB"][slot][:, :, None] * xb * xb, axis=1)
+                us = us + T["outB"][slot] @ xb  # Eq. 12
+                kb = np.where(codes[:, si] == EMPTY, 0, self.k[np.maximum(codes[:, si], 0)])
+                live = np.arange(k)[None, :] < kb[:, None]  # (G, k)
+                mac_s = W[:, s_, :] ** 2 / T["mB"][slot][:, :, None]
+                refs.append(np.where(live[:, :, None], mac_s, -1.0))
+                ref_index.append(np.where(live, T["ref"][slot][:, None] + np.arange(k)[None, :], -1))
+            energy[:, si, :] = e
+            if us.shape[1]:
+                umax = np.maximum(umax, np.abs(us).max(axis=1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gm = np.where(umax > 0, 1.0 / umax**2, np.nan)  # x^T M x = 1: kg at unit max displacement
+        store_e = energy.sum(axis=1)
+        loaded = np.any(codes != EMPTY, axis=1)
+        smax = np.where(loaded[:, None], np.argmax(energy, axis=1), -1)
+        lab, lmac = _greedy_assign(np.concatenate(refs, axis=1))
+        idx = np.concatenate(ref_index, axis=1)
+        label = np.where(lab < 0, -1, np.take_along_axis(idx, np.maximum(lab, 0), axis=1))
+        freq = np.sqrt(np.maximum(w2, 0.0)) / (2.0 * np.pi)
+        return {
+            "frequency_hz": freq,
+            "generalized_mass": gm,
+            "label": label,
+            "label_mac": lmac,
+            "store_energy_fraction": store_e,
+            "station_max": smax,
+        }
+
+
+def _condensed_eigh(M: np.ndarray, K: np.ndarray, r: int, m: int | None = None):
+    """Lowest m eigenpairs of diag(K) x = w^2 M x for a stack, K = 0 on the
+    first r coordinates (see the module docstring).  Returns (w2 (G, m),
+    X (G, N, m)) with X^T M X = I."""
+    G, N, _ = M.shape
+    m = N if m is None else min(m, N)
+    MRR = M[:, :r, :r]
+    MRE = M[:, :r, r:]
+    MEE = M[:, r:, r:]
+    L = np.linalg.cholesky(MRR)  # raises LinAlgError when not positive definite
+    Z = np.linalg.solve(MRR, MRE)  # M_RR^-1 M_RE
+    Mt = MEE - np.einsum("gri,grj->gij", MRE, Z)
+    d = K[:, r:]
+    if np.any(d <= 0):
+        raise np.linalg.LinAlgError("an elastic coordinate has zero or negative stiffness")
+    s = 1.0 / np.sqrt(d)
+    C = Mt * s[:, :, None] * s[:, None, :]
+    mu, Y = np.linalg.eigh(C)  # ascending mu = 1 / w^2
+    ne = m - r
+    w2 = np.zeros((G, m))
+    X = np.zeros((G, N, m))
+    # rigid-body modes: x_R = L^-T (upper triangular), x_E = 0
+    eye = np.broadcast_to(np.eye(r), (G, r, r))
+    X[:, :r, :r] = np.swapaxes(np.linalg.solve(L, eye), 1, 2)
+    if ne > 0:
+        mu_k = mu[:, ::-1][:, :ne]
+        if np.any(mu_k <= 0):
+            raise np.linalg.LinAlgError("coupled mass matrix is not positive definite")
+        y = Y[:, :, ::-1][:, :, :ne]
+        xe = y * s[:, :, None] / np.sqrt(mu_k)[:, None, :]  # unit modal mass
+        X[:, r:, r:m] = xe
+        X[:, :r, r:m] = -np.einsum("gre,gem->grm", Z, xe)
+        w2[:, r:m] = 1.0 / mu_k
+    # a deterministic sign: largest generalized coordinate positive
+    big = np.argmax(np.abs(X), axis=1)
+    sign = np.sign(np.take_along_axis(X, big[:, None, :], axis=1))
+    sign[sign == 0] = 1.0
+    return w2, X * sign
+
+
+def _greedy_assign(macs: np.ndarray):
+    """One-to-one assignment of modes (axis 2) to references (axis 1),
+    largest MAC first, for a stack.  Returns (ref index (G, m), MAC (G, m))."""
+    G, R, m = macs.shape
+    A = np.array(macs, dtype=float, copy=True)
+    A[~np.isfinite(A)] = -1.0
+    ref = np.full((G, m), -1, dtype=np.int64)
+    val = np.full((G, m), np.nan)
+    rows = np.arange(G)
+    for _ in range(min(R, m)):
+        flat = A.reshape(G, -1)
+        k = np.argmax(flat, axis=1)
+        best = flat[rows, k]
+        i, j = np.divmod(k, m)
+        live = best >= 0
+        ref[rows[live], j[live]] = i[live]
+        val[rows[live], j[live]] = best[live]
+        A[rows, i, :] = -1.0
+        A[rows, :, j] = -1.0
+    return ref, val

@@ -1,0 +1,105 @@
+"""The built-in example assembled in memory: fighter half model, its stations,
+the reduced store catalogue and the aircraft modes with fictitious masses.
+
+The database builder writes the same objects to HDF5; tests and studies use
+this directly so that they can also run the direct solution on the FE model.
+
+Defaults, and why
+-----------------
+- ``n_modes = 100`` aircraft modes (3 rigid-body).  Karpel's guideline asks
+  for at least twice the coupled elastic modes wanted (2 x 12 for 15 coupled
+  modes) over at least twice the coupled frequency range.  With five stations
+  the 30 loaded interface DOFs add about 30 local "dummy store" modes to the
+  low spectrum, and unloading a station converges slowly (the residual
+  flexibility at its interface); measured on this model, 80 modes keep the
+  symmetric case within 0.04 % but leave the clean antisymmetric case at
+  0.075 %, 100 modes bring every case below 0.035 %.  The rule that fits is
+  n >= 2 x (coupled elastic modes) + (loaded interface DOFs), with margin.
+  See reports/studies for the convergence with n.
+- store clamped modes up to 150 Hz, 2.5 times the ~60 Hz coupled range.
+- ``multiplier = 2``: M_F(s) = 2 diag(m_R) of the heaviest store that fits
+  station s (the paper recommends at least 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..entities import AircraftModes, ReducedStore, Station, StoreModel
+from ..fem.model import FEModel
+from ..modal import aircraft_modes, fictitious_mass_for, reduce_store
+from .fighter import build_fighter, output_dofs
+from .stores import builtin_store_models
+
+__all__ = ["ExampleCase", "example_case", "example_stores", "DEFAULT_MODES", "STORE_CUTOFF_HZ", "DEFAULT_MULTIPLIER"]
+
+DEFAULT_MODES = 100
+STORE_CUTOFF_HZ = 150.0
+DEFAULT_MULTIPLIER = 2.0
+
+
+@dataclass(frozen=True)
+class ExampleCase:
+    """Everything about one symmetry case of the built-in example."""
+
+    case: str
+    model: FEModel  # constrained half model, without fictitious masses
+    stations: tuple  # Station, with the fictitious masses used
+    store_models: dict  # name -> StoreModel
+    stores: tuple  # ReducedStore, catalogue order
+    modes: AircraftModes
+    output_dofs: np.ndarray
+
+    def loading(self, names: dict) -> dict[str, StoreModel]:
+        """Station -> StoreModel for the direct solution."""
+        return {st: self.store_models[nm] for st, nm in names.items() if nm not in (None, "empty")}
+
+
+@lru_cache(maxsize=2)
+def example_stores(cutoff_hz: float = STORE_CUTOFF_HZ) -> tuple:
+    """The reduced built-in catalogue (clamped modes up to ``cutoff_hz``)."""
+    return tuple(reduce_store(s, max_frequency_hz=cutoff_hz) for s in builtin_store_models().values())
+
+
+@lru_cache(maxsize=16)
+def example_case(
+    case: str = "symmetric",
+    n_modes: int = DEFAULT_MODES,
+    multiplier: float | None = DEFAULT_MULTIPLIER,
+    cutoff_hz: float = STORE_CUTOFF_HZ,
+) -> ExampleCase:
+    """Build one case.  ``multiplier=None`` or 0 gives M_F = 0 (free-free
+    modes only, the comparison the paper argues against)."""
+    fighter = build_fighter()
+    model = fighter.case(case)
+    stores = example_stores(cutoff_hz)
+    stations = []
+    for st in fighter.stations:
+        if not multiplier:
+            st = dataclasses.replace(st, fictitious_mass=np.zeros((6, 6)))
+        else:
+            st = dataclasses.replace(st, fictitious_mass_multiplier=float(multiplier))
+            st = dataclasses.replace(st, fictitious_mass=fictitious_mass_for(st, list(stores)))
+        stations.append(st)
+    out = np.array(output_dofs(fighter, case))
+    modes = aircraft_modes(
+        model,
+        stations,
+        {s.name: s.fictitious_mass for s in stations},
+        n_modes,
+        case=case,
+        output_dofs=out,
+    )
+    return ExampleCase(
+        case=case,
+        model=model,
+        stations=tuple(stations),
+        store_models=builtin_store_models(),
+        stores=stores,
+        modes=modes,
+        output_dofs=out,
+    )

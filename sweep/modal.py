@@ -1,0 +1,504 @@
+"""Aircraft modes with fictitious masses (Eqs. 1-3) and store reduction
+(Eqs. 4-7, 14, 15) of Karpel (1988).
+
+Everything here is pure numerics on matrices: no file I/O.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.linalg as sl
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .checks import check_finite, check_structural_pair, check_symmetric
+from .entities import RIGID_NAMES, AircraftModes, ReducedStore, Station, StoreModel, interface_transform
+from .errors import ModelError
+from .fem.model import FEModel
+
+__all__ = [
+    "aircraft_modes",
+    "reduce_store",
+    "rigid_store_model",
+    "rigid_properties",
+    "fictitious_mass_for",
+    "sparse_lowest_modes",
+    "store_mode_names",
+]
+
+log = logging.getLogger(__name__)
+
+#: rigid-body modes are those below this frequency, Hz (round-off in the zero
+#: eigenvalues of a 10,000-DOF stick model reaches a few hundredths of a Hz)
+RIGID_TOL_HZ = 0.1
+
+
+def sparse_lowest_modes(K, M, n: int, what: str, shift_hz: float = 1.0):
+    """Lowest ``n`` eigenpairs of K psi = w^2 M psi by shift-invert Lanczos.
+
+    The shift sigma = -(2 pi shift_hz)^2 is negative, so K - sigma M is
+    positive definite even for a free-free K (singular) and a singular M
+    (massless DOFs), and the rigid-body modes come out numerically zero.
+    Returns (w2 ascending, Psi) with Psi^T M Psi = I.
+    """
+    N = K.shape[0]
+    if n >= N - 1:
+        raise ModelError(f"{what}: {n} modes asked of a model with only {N} DOFs")
+    sigma = -((2.0 * np.pi * shift_hz) ** 2)
+    Kc = sp.csc_matrix(K)
+    Mc = sp.csc_matrix(M)
+    try:
+        lu = spla.splu((Kc - sigma * Mc).tocsc())
+    except RuntimeError as exc:
+        raise ModelError(
+            f"{what}: K + {abs(sigma):.4g} M is singular ({exc}); the model has a mechanism "
+            f"that carries no mass, or unconnected DOFs"
+        ) from None
+    op = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
+    rng = np.random.default_rng(12345)  # deterministic start vector: reproducible builds
+    v0 = rng.standard_normal(N)
+    try:
+        w2, psi = spla.eigsh(
+            Kc, k=n, M=Mc, sigma=sigma, which="LM", OPinv=op, v0=v0, tol=1e-12, ncv=min(N, max(2 * n + 1, n + 20))
+        )
+    except spla.ArpackNoConvergence as exc:
+        raise ModelError(f"{what}: the eigensolution did not converge ({exc})") from None
+    order = np.argsort(w2)
+    w2 = w2[order]
+    psi = psi[:, order]
+    # ARPACK returns M-orthonormal vectors; enforce it exactly and fix the sign
+    gm = np.einsum("ij,ij->j", psi, Mc @ psi)
+    if np.any(gm <= 0):
+        raise ModelError(f"{what}: a mode has non-positive generalized mass (indefinite mass matrix?)")
+    psi = psi / np.sqrt(gm)
+    big = np.argmax(np.abs(psi), axis=0)
+    psi = psi * np.sign(psi[big, np.arange(psi.shape[1])])
+    return w2, psi
+
+
+def _canonical_rigid_modes(model: FEModel, Mt, rigid_basis, origin):
+    """Replace the rigid-body eigenvectors by exact geometric rigid motions.
+
+    The geometric motions admissible under the boundary conditions (K u = 0)
+    span the rigid subspace exactly; they are (M + M_F)-orthonormalised by
+    Gram-Schmidt in the order fore-aft, lateral, plunge, roll, pitch, yaw, so
+    that the first translation is pure, and rotations are about the CG.
+    Returns (modes N x r, rigid_motion r x 6, labels) or None if the
+    admissible geometric set does not span the computed rigid subspace.
+    """
+    U = model.rigid_body_vectors(origin)
+    Kscale = abs(model.K).max()
+    KU = np.abs(model.K @ U).max(axis=0)
+    admissible = [j for j in range(6) if KU[j] <= 1e-8 * Kscale * max(1.0, np.abs(U[:, j]).max())]
+    r = rigid_basis.shape[1]
+    if len(admissible) != r:
+        return None
+    Ua = U[:, admissible]
+    # Gram-Schmidt with the (M + M_F) inner product; coefficients give the motion
+    C = np.zeros((r, 6))
+    modes = np.zeros_like(Ua)
+    for i, j in enumerate(admissible):
+        v = Ua[:, i].copy()
+        c = np.zeros(6)
+        c[j] = 1.0
+        for k in range(i):
+            proj = modes[:, k] @ (Mt @ v)
+            v -= proj * modes[:, k]
+            c -= proj * C[k]
+        nrm = np.sqrt(v @ (Mt @ v))
+        modes[:, i] = v / nrm
+        C[i] = c / nrm
+    # they must lie in the computed rigid subspace (else the geometry is not the
+    # model's); the Lanczos rigid subspace of a stiff 10,000-DOF model is only
+    # good to ~1e-5, the geometric motions are exact
+    P = rigid_basis @ (rigid_basis.T @ (Mt @ modes))
+    if np.abs(P - modes).max() > 1e-3 * np.abs(modes).max():
+        return None
+    labels = tuple(f"rigid {RIGID_NAMES[j]}" for j in admissible)
+    return modes, C, labels
+
+
+def aircraft_modes(
+    model: FEModel,
+    stations: list[Station],
+    fictitious_mass: dict[str, np.ndarray],
+    n_modes: int,
+    *,
+    case: str = "symmetric",
+    output_dofs: np.ndarray | None = None,
+    rigid_origin=(0.0, 0.0, 0.0),
+    geometric_rigid_modes: bool = True,
+    labels: list[str] | None = None,
+) -> AircraftModes:
+    """Lowest ``n_modes`` modes of the aircraft loaded by fictitious masses.
+
+    Solves Eq. 1, (K - w^2 (M + sum_s E_s^T M_F(s) E_s)) psi = 0, where E_s
+    picks the interface DOFs I_s of station s, by sparse shift-invert with a
+    negative shift (no dense solve of the full model).  The modes are
+    normalised to m_A = Psi^T (M + M_F) Psi = I (Eq. 2).  Rigid-body modes
+    (below RIGID_TOL_HZ = 0.1 Hz) get w = 0 exactly and, when the geometry allows,
+    are replaced by the exact geometric rigid motions (see
+    :func:`_canonical_rigid_modes`).
+
+    Parameters
+    ----------
+    model : the constrained FE model (half model with its symmetry condition)
+    stations : the store stations; each interface names six DOFs of ``model``
+    fictitious_mass : station name -> (6, 6) M_F in interface coordinates
+    n_modes : modes kept, rigid-body modes included
+    output_dofs : (nO, 2) (grid, component) rows kept as Psi_out; default all
+        translations of the model
+    """
+    check_structural_pair(model.K, model.M, f"aircraft model '{model.name}'", model.dofs)
+    N = model.size
+    rows, cols, vals = [], [], []
+    psi_rows = []
+    mf_all = []
+    for st in stations:
+        if len(st.interface) != 6:
+            raise ModelError(f"station '{st.name}': interface has {len(st.interface)} DOFs, expected 6")
+        idx = model.indices(st.interface)
+        if len(set(idx.tolist())) != 6:
+            raise ModelError(f"station '{st.name}': interface names the same DOF twice: {list(st.interface)}")
+        mf = np.asarray(fictitious_mass[st.name], dtype=float)
+        if mf.shape != (6, 6):
+            raise ModelError(f"station '{st.name}': fictitious mass must be 6x6, got {mf.shape}")
+        check_finite(mf, f"station '{st.name}' fictitious mass")
+        check_symmetric(mf, f"station '{st.name}' fictitious mass")
+        if np.linalg.eigvalsh(mf).min() < -1e-12 * max(1.0, np.abs(mf).max()):
+            raise ModelError(f"station '{st.name}': fictitious mass is not positive semi-definite")
+        ii, jj = np.meshgrid(idx, idx, indexing="ij")
+        rows.append(ii.ravel())
+        cols.append(jj.ravel())
+        vals.append(mf.ravel())
+        psi_rows.append(idx)
+        mf_all.append(mf)
+    MF = sp.csr_matrix(
+        (np.concatenate(vals) if vals else [], (np.concatenate(rows) if rows else [], np.concatenate(cols) if cols else [])),
+        shape=(N, N),
+    )
+    Mt = (model.M + MF).tocsr()
+    massless = int(np.count_nonzero(np.abs(Mt).sum(axis=1).A1 == 0.0))
+    if massless:
+        log.info("%s (%s): %d massless DOFs; shift-invert handles them", model.name, case, massless)
+    w2, psi = sparse_lowest_modes(model.K, Mt, n_modes, f"aircraft model '{model.name}' ({case})")
+    rigid = w2 < (2 * np.pi * RIGID_TOL_HZ) ** 2
+    if np.any(w2 < -((2 * np.pi * RIGID_TOL_HZ) ** 2)):
+        raise ModelError(f"aircraft model '{model.name}' ({case}): negative eigenvalue {w2.min():.4g} (K indefinite)")
+    n_rigid = int(rigid.sum())
+    if n_rigid and not np.all(rigid[:n_rigid]):
+        raise ModelError(f"aircraft model '{model.name}' ({case}): rigid-body modes are not the lowest")
+    w2 = np.where(rigid, 0.0, w2)
+    mode_labels = list(labels) if labels is not None else [f"A{i + 1:02d}" for i in range(n_modes)]
+    rigid_motion = None
+    origin = np.asarray(rigid_origin, dtype=float)
+    if n_rigid and geometric_rigid_modes:
+        canon = _canonical_rigid_modes(model, Mt, psi[:, :n_rigid], origin)
+        if canon is not None:
+            psi[:, :n_rigid], rigid_motion, rl = canon
+            # elastic modes exactly (M + M_F)-orthogonal to the exact rigid modes
+            R = psi[:, :n_rigid]
+            E = psi[:, n_rigid:]
+            E -= R @ (R.T @ (Mt @ E))
+            E /= np.sqrt(np.einsum("ij,ij->j", E, Mt @ E))
+            psi[:, n_rigid:] = E
+            if labels is None:
+                mode_labels[:n_rigid] = rl
+    gen_mass = np.einsum("ij,ij->j", psi, Mt @ psi)
+    if output_dofs is None:
+        out_rows = np.nonzero(model.dofs[:, 1] <= 3)[0]
+    else:
+        out_rows = model.indices(np.asarray(output_dofs))
+    return AircraftModes(
+        case=case,
+        omega=np.sqrt(w2),
+        gen_mass=gen_mass,
+        n_rigid=n_rigid,
+        stations=tuple(st.name for st in stations),
+        psi_interface=np.array([psi[r] for r in psi_rows]).reshape(len(stations), 6, n_modes),
+        fictitious_mass=np.array(mf_all).reshape(len(stations), 6, 6),
+        psi_output=psi[out_rows],
+        output_dofs=model.dofs[out_rows].copy(),
+        labels=tuple(mode_labels),
+        rigid_motion=rigid_motion,
+        rigid_origin=origin,
+        station_kinds=tuple(st.kind for st in stations),
+    )
+
+
+def rigid_properties(m_rigid: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass kg, CG m, inertia about the CG kg*m^2) from a 6x6 rigid-body mass
+    matrix about a reference point (inverse of
+    :func:`~sweep.fem.elements.concentrated_mass_matrix`).
+    """
+    m = float(m_rigid[0, 0])
+    if m <= 0:
+        raise ModelError(f"rigid-body mass {m:.6g} kg is not positive")
+    S = m_rigid[3:, :3] / m  # = [r x]
+    r = np.array([S[2, 1], S[0, 2], S[1, 0]])
+    from .fem.elements import skew
+
+    Rx = skew(r)
+    J = m_rigid[3:, 3:] + m * Rx @ Rx
+    return m, r, 0.5 * (J + J.T)
+
+
+def store_mode_names(store: StoreModel, psi_full: np.ndarray) -> tuple:
+    """Names of clamped store modes from the body's best-fit rigid motion.
+
+    A mode whose motion (relative to the clamped interface) is mostly a
+    rotation about x, y or z of the aircraft axes is "roll", "pitch" or
+    "yaw"; mostly a translation, "fore-aft", "lateral" or "vertical"; else
+    "elastic".  Repeated names are numbered.
+    """
+    if store.mode_names is not None:
+        return tuple(store.mode_names[: psi_full.shape[1]])
+    U = store.rigid_vectors
+    Mm = store.M
+    names = []
+    for j in range(psi_full.shape[1]):
+        v = psi_full[:, j]
+        # mass-weighted least-squares rigid fit: (U^T M U) q = U^T M v
+        A = U.T @ Mm @ U
+        q = np.linalg.lstsq(A, U.T @ Mm @ v, rcond=None)[0]
+        fit = U @ q
+        share = (fit @ Mm @ fit) / max(v @ Mm @ v, 1e-300)
+        if share < 0.5:
+            names.append("elastic")
+            continue
+        # energy of each rigid component alone
+        e = np.array([(U[:, k] * q[k]) @ Mm @ (U[:, k] * q[k]) for k in range(6)])
+        k = int(np.argmax(e))
+        names.append(("fore-aft", "lateral", "vertical", "roll", "pitch", "yaw")[k])
+    out = []
+    for nm in names:
+        count = names.count(nm)
+        if count > 1:
+            out.append(f"{nm} {sum(1 for x in out if x.startswith(nm)) + 1}")
+        else:
+            out.append(nm)
+    return tuple(out)
+
+
+def reduce_store(store: StoreModel, n_modes: int | None = None, *, max_frequency_hz: float | None = None) -> ReducedStore:
+    """Clamped modes, static constraint modes, m_R, m_RB and m_B of a store.
+
+    - clamped modes (Eqs. 4-6): (K_BB - w^2 M_BB) psi_B = 0, m_B = Psi_B^T M_BB Psi_B
+      (mass-normalised, so m_B = 1); solved as M_BB psi = (1/w^2) K_BB psi so
+      that massless store DOFs are allowed;
+    - rigid-body modes with Psi_RB at the interface = I (Eq. 7): the static
+      constraint modes Psi_RB = -K_BB^-1 K_BI; they must carry no strain energy
+      (K_II + K_IB Psi_RB = 0), which is the statically determinate connection
+      the method assumes, else ModelError naming the store;
+    - m_R = [I Psi_RB^T] M_S [I; Psi_RB]   (Eq. 15)
+    - m_RB = (M_IB + Psi_RB^T M_BB) Psi_B   (Eq. 14)
+
+    Clamped modes kept: every mode up to ``max_frequency_hz`` when given
+    (the paper's range guideline applied to the stores), at most ``n_modes``
+    (default: the store's own ``n_modes``) when no cutoff is given.
+    """
+    name = f"store '{store.name}'"
+    K = np.asarray(store.K, dtype=float)
+    M = np.asarray(store.M, dtype=float)
+    check_structural_pair(K, M, name, store.dofs)
+    n = K.shape[0]
+    if n < 6:
+        raise ModelError(f"{name}: needs at least its 6 interface DOFs, has {n}")
+    k_keep = store.n_modes if n_modes is None else n_modes
+    nb = n - 6
+    k_keep = min(int(k_keep), nb)
+    KII, KIB, KBB = K[:6, :6], K[:6, 6:], K[6:, 6:]
+    MII, MIB, MBB = M[:6, :6], M[:6, 6:], M[6:, 6:]
+    kscale = max(np.abs(K).max(), 1e-300)
+    if nb:
+        try:
+            cho = sl.cho_factor(KBB)
+        except np.linalg.LinAlgError:
+            w = np.linalg.eigvalsh(KBB)
+            raise ModelError(
+                f"{name}: clamped at its six interface DOFs it still moves freely (K_BB has "
+                f"{int(np.sum(w < 1e-10 * kscale))} zero or negative eigenvalues, smallest {w[0]:.4g}); "
+                f"the connection is not statically determinate"
+            ) from None
+        psi_rb = -sl.cho_solve(cho, KIB.T)
+    else:
+        psi_rb = np.zeros((0, 6))
+    if max_frequency_hz is not None and nb and store.n_modes > 0:
+        # count the clamped modes below the cutoff (eigenvalues only)
+        mu_all = sl.eigh(M[6:, 6:], K[6:, 6:], eigvals_only=True)
+        f_all = 1.0 / np.sqrt(mu_all[mu_all > 0]) / (2 * np.pi)
+        k_keep = int(np.sum(f_all <= max_frequency_hz))
+        if n_modes is not None:
+            k_keep = min(k_keep, int(n_modes))
+    # statically determinate: the constraint modes are strain-free rigid motions
+    residual = KII + KIB @ psi_rb
+    worst = np.abs(residual).max()
+    if worst > 1e-7 * kscale:
+        i, j = np.unravel_index(int(np.argmax(np.abs(residual))), residual.shape)
+        raise ModelError(
+            f"{name}: the connection is not statically determinate: the constraint mode of "
+            f"interface coordinate {j + 1} carries strain energy (reaction {residual[i, j]:.4g} at "
+            f"coordinate {i + 1}, largest stiffness {kscale:.4g}); a redundant interface "
+            f"needs another method"
+        )
+    T = interface_transform(store.interface_points, store.interface_components)
+    if abs(np.linalg.det(T)) < 1e-9:
+        raise ModelError(
+            f"{name}: its interface coordinates {list(store.interface_components)} at "
+            f"{np.round(store.interface_points, 4).tolist()} do not fix all six rigid-body motions"
+        )
+    Phi = np.vstack([np.eye(6), psi_rb])  # [I; Psi_RB], Eq. 7
+    m_R = Phi.T @ M @ Phi  # Eq. 15
+    m_R = 0.5 * (m_R + m_R.T)
+    if k_keep > 0:
+        mu, vec = sl.eigh(MBB, KBB, subset_by_index=[nb - k_keep, nb - 1])
+        mu = mu[::-1]
+        vec = vec[:, ::-1]
+        if np.any(mu <= 0):
+            raise ModelError(f"{name}: fewer than {k_keep} clamped modes carry mass")
+        omega_B = 1.0 / np.sqrt(mu)
+        psi_B = vec / np.sqrt(mu)  # psi^T K psi = 1/mu -> psi^T M psi = 1
+        big = np.argmax(np.abs(psi_B), axis=0)
+        psi_B = psi_B * np.sign(psi_B[big, np.arange(k_keep)])
+        m_B = np.einsum("ij,ij->j", psi_B, MBB @ psi_B)  # Eq. 5
+        m_RB = (MIB + psi_rb.T @ MBB) @ psi_B  # Eq. 14
+        full = np.vstack([np.zeros((6, k_keep)), psi_B])
+        labels = store_mode_names(store, full)
+    else:
+        omega_B = np.zeros(0)
+        psi_B = np.zeros((nb, 0))
+        m_B = np.zeros(0)
+        m_RB = np.zeros((6, 0))
+        labels = ()
+    out = np.asarray(store.output, dtype=float)
+    psi_RB_out = out[:, :6] + out[:, 6:] @ psi_rb
+    psi_B_out = out[:, 6:] @ psi_B
+    return ReducedStore(
+        name=store.name,
+        family=store.family,
+        kind=store.kind,
+        description=store.description,
+        mass=float(store.mass),
+        cg=np.asarray(store.cg, dtype=float),
+        inertia=np.asarray(store.inertia, dtype=float),
+        m_R=m_R,
+        m_RB=m_RB,
+        m_B=m_B,
+        omega_B=omega_B,
+        psi_RB_out=psi_RB_out,
+        psi_B_out=psi_B_out,
+        output_labels=tuple(store.output_labels),
+        mode_labels=tuple(labels),
+        model=store,
+        source=store.source,
+    )
+
+
+def rigid_store_model(
+    name: str,
+    *,
+    mass: float,
+    cg,
+    inertia,
+    interface_points,
+    interface_components,
+    kind: str,
+    family: str | None = None,
+    description: str = "",
+    pivot=None,
+    pylon_stiffness=None,
+    source: str = "rigid",
+) -> StoreModel:
+    """A store known only by its rigid-body properties, as a 6- or 9-DOF model.
+
+    The interface coordinates u_I (six, in the station's order, at
+    ``interface_points`` relative to the station reference point O) fix the
+    base rigid motion q0 = T^-1 u_I (:func:`interface_transform`).  With pylon
+    rotational stiffnesses (roll, pitch, yaw; N*m/rad) about ``pivot``, three
+    more coordinates phi are the body's rotations relative to the pylon, so the
+    body moves by q = T^-1 u_I + H phi with H = [[skew(pivot)], [I]]:
+
+        M_S = [T^-1 H]^T M_O [T^-1 H],   K_S = blockdiag(0_6, diag(k)),
+
+    M_O the 6x6 rigid mass about O (mass, CG, inertia about the CG).  Reduced
+    by :func:`reduce_store`, it gives m_R = T^-T M_O T^-1 (Eq. 15 for a rigid
+    body), three clamped pylon modes and their m_RB (Eq. 14).
+    """
+    from .fem.elements import concentrated_mass_matrix, skew
+
+    cg = np.asarray(cg, dtype=float)
+    J = np.asarray(inertia, dtype=float)
+    if not np.isfinite(mass) or mass <= 0:
+        raise ModelError(f"store '{name}': mass must be positive, got {mass}")
+    if cg.shape != (3,) or J.shape != (3, 3):
+        raise ModelError(f"store '{name}': cg must have 3 entries and inertia 3x3")
+    check_finite(J, f"store '{name}' inertia")
+    check_symmetric(J, f"store '{name}' inertia")
+    if np.linalg.eigvalsh(J).min() < 0:
+        raise ModelError(f"store '{name}': inertia tensor about the CG is not positive semi-definite")
+    MO = concentrated_mass_matrix(mass, cg, J)
+    P = np.asarray(interface_points, dtype=float)
+    T = interface_transform(P, interface_components)
+    if abs(np.linalg.det(T)) < 1e-9:
+        raise ModelError(f"store '{name}': interface coordinates do not fix the six rigid-body motions")
+    Tinv = np.linalg.inv(T)
+    if pylon_stiffness is not None:
+        k = np.asarray(pylon_stiffness, dtype=float)
+        if k.shape != (3,) or np.any(~np.isfinite(k)) or np.any(k <= 0):
+            raise ModelError(f"store '{name}': pylon stiffnesses (roll, pitch, yaw) must be 3 positive numbers, got {k.tolist()}")
+        pv = np.zeros(3) if pivot is None else np.asarray(pivot, dtype=float)
+        H = np.vstack([skew(pv), np.eye(3)])
+        G = np.hstack([Tinv, H])
+        Mmat = G.T @ MO @ G
+        Kmat = np.zeros((9, 9))
+        Kmat[6:, 6:] = np.diag(k)
+        dofs = np.array([(1, c) for c in interface_components] + [(2, 4), (2, 5), (2, 6)])
+        rigid_vectors = np.vstack([T, np.zeros((3, 6))])
+        mode_names = None
+    else:
+        G = Tinv
+        Mmat = G.T @ MO @ G
+        Kmat = np.zeros((6, 6))
+        dofs = np.array([(1, c) for c in interface_components])
+        rigid_vectors = T.copy()
+        mode_names = ()
+    # output: the CG translation, u_cg = t + theta x cg = [I, -skew(cg)] q
+    out = np.hstack([np.eye(3), -skew(cg)]) @ G
+    return StoreModel(
+        name=name,
+        family=family or name,
+        kind=kind,
+        description=description,
+        K=0.5 * (Kmat + Kmat.T),
+        M=0.5 * (Mmat + Mmat.T),
+        dofs=dofs,
+        interface_points=P,
+        interface_components=tuple(int(c) for c in interface_components),
+        output=out,
+        output_labels=("cg T1", "cg T2", "cg T3"),
+        rigid_vectors=rigid_vectors,
+        n_modes=3 if pylon_stiffness is not None else 0,
+        mass=float(mass),
+        cg=cg,
+        inertia=J,
+        source=source,
+        mode_names=mode_names,
+    )
+
+
+def fictitious_mass_for(station: Station, stores: list[ReducedStore]) -> np.ndarray:
+    """M_F of a station: given, or diag(m_R) of the heaviest fitting store times
+    the station's multiplier (the paper's guideline, Sec. III.B)."""
+    if station.fictitious_mass is not None:
+        mf = np.asarray(station.fictitious_mass, dtype=float)
+        return np.diag(mf) if mf.ndim == 1 else mf
+    fitting = [s for s in stores if s.kind == station.kind]
+    if not fitting:
+        raise ModelError(
+            f"station '{station.name}': no fictitious mass given and no catalogue store of kind "
+            f"'{station.kind}' to derive it from"
+        )
+    heaviest = max(fitting, key=lambda s: s.mass)
+    return np.diag(np.diag(heaviest.m_R)) * float(station.fictitious_mass_multiplier)
