@@ -178,9 +178,7 @@ def _as_output(X, sparse: bool | None):
         S.eliminate_zeros()
     else:
         S = None
-        A = np.asarray(X, dtype=np.float64)
-        if A.ndim != 2:
-            A = A.reshape(A.shape[0], -1) if A.ndim else A.reshape(1, 1)
+        A = np.atleast_2d(np.asarray(X, dtype=np.float64))
     if sparse is None:
         shape = S.shape if S is not None else A.shape
         nnz = S.nnz if S is not None else int(np.count_nonzero(A))
