@@ -204,6 +204,7 @@ class AircraftModes:
     rigid_motion: np.ndarray | None = None
     rigid_origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     station_kinds: tuple | None = None
+    psi_full: np.ndarray | None = field(default=None, repr=False, compare=False)  # (N, n), kept on request only
 
     @property
     def n_modes(self) -> int:

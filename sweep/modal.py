@@ -131,6 +131,7 @@ def aircraft_modes(
     rigid_origin=(0.0, 0.0, 0.0),
     geometric_rigid_modes: bool = True,
     labels: list[str] | None = None,
+    keep_full: bool = False,
 ) -> AircraftModes:
     """Lowest ``n_modes`` modes of the aircraft loaded by fictitious masses.
 
@@ -150,6 +151,7 @@ def aircraft_modes(
     n_modes : modes kept, rigid-body modes included
     output_dofs : (nO, 2) (grid, component) rows kept as Psi_out; default all
         translations of the model
+    keep_full : keep Psi on every DOF in ``psi_full`` (for labelling; not stored)
     """
     check_structural_pair(model.K, model.M, f"aircraft model '{model.name}'", model.dofs)
     N = model.size
@@ -225,6 +227,7 @@ def aircraft_modes(
         rigid_motion=rigid_motion,
         rigid_origin=origin,
         station_kinds=tuple(st.kind for st in stations),
+        psi_full=psi if keep_full else None,
     )
 
 

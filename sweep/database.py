@@ -1,0 +1,367 @@
+"""The HDF5 database: aircraft modes per case and the store catalogue.
+
+This is the only module that touches h5py.  The layout (schema version 1) is
+documented in docs/database.md so that a reader with h5py alone can use a
+database; every dataset carries a ``units`` attribute.
+
+Writes are atomic: the file is written under a temporary name in the same
+directory and renamed over the real name only when complete, so an
+interrupted or failed build never leaves a half file under the real name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import __version__
+from .entities import AircraftModes, ReducedStore, Station, StoreModel
+from .errors import DatabaseError
+from .fem.model import FEModel
+
+__all__ = ["SCHEMA_VERSION", "CaseContent", "DatabaseContent", "Database", "write_database"]
+
+SCHEMA_VERSION = 1
+_STR = None  # set lazily: h5py string dtype
+
+
+def _h5():
+    import h5py
+
+    return h5py
+
+
+@dataclass(frozen=True)
+class CaseContent:
+    modes: AircraftModes
+    clean_frequency_hz: np.ndarray
+    clean_shapes: np.ndarray  # (n, q) in xi_A
+    clean_labels: tuple
+    fixed: np.ndarray  # (F, 2) DOFs fixed in this case (empty for 'modes' sources)
+
+
+@dataclass(frozen=True)
+class DatabaseContent:
+    name: str
+    recipe_text: str
+    recipe_sha256: str
+    sources: dict  # relative path -> sha256
+    stations: tuple  # Station
+    cases: dict  # name -> CaseContent
+    stores: tuple  # ReducedStore
+    fe: FEModel | None = None  # free (unconstrained) aircraft model when the source has K and M
+    warnings: tuple = ()
+    source_kind: str = ""
+
+
+# ---------------------------------------------------------------- writing
+def _ds(g, name, data, units: str, **attrs):
+    d = g.create_dataset(name, data=data)
+    d.attrs["units"] = units
+    for k, v in attrs.items():
+        d.attrs[k] = v
+    return d
+
+
+def _strings(g, name, values, units="-"):
+    h5py = _h5()
+    d = g.create_dataset(name, data=np.array([str(v) for v in values], dtype=object), dtype=h5py.string_dtype())
+    d.attrs["units"] = units
+    return d
+
+
+def _sparse(g, name, A, units: str):
+    A = sp.csr_matrix(A)
+    s = g.create_group(name)
+    s.attrs["format"] = "csr"
+    s.attrs["shape"] = np.array(A.shape, dtype=np.int64)
+    s.attrs["units"] = units
+    _ds(s, "data", A.data, units)
+    _ds(s, "indices", A.indices.astype(np.int64), "-")
+    _ds(s, "indptr", A.indptr.astype(np.int64), "-")
+
+
+def _write_store(g, s: ReducedStore):
+    g.attrs["family"] = s.family
+    g.attrs["kind"] = s.kind
+    g.attrs["description"] = s.description
+    g.attrs["source"] = s.source
+    _ds(g, "m_R", s.m_R, "kg, kg*m, kg*m^2 (interface coordinates)", equation="Karpel 1988 Eq. 15")
+    _ds(g, "m_RB", s.m_RB, "kg*m or kg*m^2 per unit modal coordinate", equation="Eq. 14")
+    _ds(g, "m_B", s.m_B, "1 (mass-normalised clamped modes)", equation="Eq. 5")
+    _ds(g, "frequency_hz", s.omega_B / (2 * np.pi), "Hz", equation="Eq. 6, clamped modes")
+    _ds(g, "psi_RB_out", s.psi_RB_out, "m per unit interface coordinate")
+    _ds(g, "psi_B_out", s.psi_B_out, "m per unit modal coordinate")
+    _strings(g, "output_labels", s.output_labels)
+    _strings(g, "mode_labels", s.mode_labels)
+    _ds(g, "mass", s.mass, "kg")
+    _ds(g, "cg", s.cg, "m, from the station reference point, aircraft axes")
+    _ds(g, "inertia", s.inertia, "kg*m^2 about the CG")
+    m = s.model
+    if m is not None:
+        f = g.create_group("fe")
+        f.attrs["n_modes"] = int(m.n_modes)
+        f.attrs["source"] = m.source
+        _ds(f, "K", m.K, "N/m, N*m/rad (store DOFs, interface first)")
+        _ds(f, "M", m.M, "kg, kg*m, kg*m^2")
+        _ds(f, "dofs", m.dofs.astype(np.int64), "(grid, component)")
+        _ds(f, "interface_points", m.interface_points, "m, from the station reference point")
+        _ds(f, "interface_components", np.array(m.interface_components, dtype=np.int64), "component 1-6")
+        _ds(f, "output", m.output, "m per unit store DOF")
+        _ds(f, "rigid_vectors", m.rigid_vectors, "per unit rigid motion (m, rad) about the station reference point")
+        if m.mode_names is not None:
+            _strings(f, "mode_names", m.mode_names)
+
+
+def write_database(path: str | Path, content: DatabaseContent) -> Path:
+    """Write ``content`` to ``path`` atomically (temporary file, then rename)."""
+    h5py = _h5()
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w", track_order=True) as h:
+            h.attrs["schema_version"] = SCHEMA_VERSION
+            h.attrs["tool"] = "sweep"
+            h.attrs["tool_version"] = __version__
+            h.attrs["name"] = content.name
+            h.attrs["recipe_text"] = content.recipe_text
+            h.attrs["recipe_sha256"] = content.recipe_sha256
+            h.attrs["sources_sha256"] = json.dumps(content.sources, sort_keys=True)
+            h.attrs["source_kind"] = content.source_kind
+            h.attrs["reference"] = "M. Karpel, J. Aircraft 25(8), 1988: fictitious-mass coupling"
+            st = h.create_group("stations")
+            stations = list(content.stations)
+            _strings(st, "names", [s.name for s in stations])
+            _strings(st, "kinds", [s.kind for s in stations])
+            _ds(st, "interface", np.array([s.interface for s in stations], dtype=np.int64).reshape(len(stations), 6, 2), "(grid, component)")
+            _ds(st, "attach", np.array([s.attach for s in stations], dtype=float).reshape(len(stations), 3), "m")
+            pts = np.array([np.zeros((6, 3)) if s.interface_points is None else np.asarray(s.interface_points) for s in stations]).reshape(len(stations), 6, 3)
+            _ds(st, "interface_points", pts, "m, from the station reference point")
+            _ds(st, "fictitious_mass_multiplier", np.array([s.fictitious_mass_multiplier for s in stations], dtype=float), "1")
+            cases = h.create_group("cases", track_order=True)
+            for name, c in content.cases.items():
+                g = cases.create_group(name, track_order=True)
+                m = c.modes
+                g.attrs["n_rigid"] = int(m.n_rigid)
+                _ds(g, "frequency_hz", m.omega / (2 * np.pi), "Hz", equation="Eq. 1 (with fictitious masses)")
+                _ds(g, "generalized_mass", m.gen_mass, "1 (mass-normalised: Psi^T (M + M_F) Psi)", equation="Eq. 2")
+                _strings(g, "labels", m.labels)
+                _ds(g, "psi_interface", m.psi_interface, "m or rad per unit modal coordinate (station, interface coordinate, mode)")
+                _ds(g, "fictitious_mass", m.fictitious_mass, "kg, kg*m, kg*m^2 (interface coordinates)", equation="M_F of Eq. 1")
+                _ds(g, "psi_output", m.psi_output, "m per unit modal coordinate")
+                _ds(g, "output_dofs", m.output_dofs.astype(np.int64), "(grid, component)")
+                _ds(g, "rigid_origin", np.asarray(m.rigid_origin, dtype=float), "m")
+                if m.rigid_motion is not None:
+                    _ds(g, "rigid_motion", m.rigid_motion, "unit motions (m, rad) about rigid_origin per rigid mode")
+                _ds(g, "fixed", np.asarray(c.fixed, dtype=np.int64).reshape(-1, 2), "(grid, component)")
+                cl = g.create_group("clean")
+                _ds(cl, "frequency_hz", c.clean_frequency_hz, "Hz", equation="Eq. 18 with every station empty")
+                _ds(cl, "shapes", c.clean_shapes, "modal coordinates xi_A per clean mode (mass-normalised)")
+                _strings(cl, "labels", c.clean_labels)
+            sg = h.create_group("stores", track_order=True)
+            for s in content.stores:
+                _write_store(sg.create_group(s.name), s)
+            if content.fe is not None:
+                a = h.create_group("aircraft")
+                fe = content.fe
+                a.attrs["name"] = fe.name
+                _sparse(a, "K", fe.K, "N/m, N*m/rad")
+                _sparse(a, "M", fe.M, "kg, kg*m, kg*m^2")
+                _ds(a, "dofs", fe.dofs.astype(np.int64), "(grid, component)")
+                _ds(a, "grid_ids", fe.grid_ids.astype(np.int64), "-")
+                _ds(a, "grid_xyz", fe.grid_xyz, "m")
+            _strings(h, "warnings", content.warnings)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+# ---------------------------------------------------------------- reading
+def _rebuild_hint(path: Path) -> str:
+    recipe = path.with_suffix(".toml")
+    return f"rebuild it with `sweep build {recipe}`" if recipe.exists() else "rebuild it with `sweep build RECIPE`"
+
+
+@dataclass
+class Database:
+    """An opened database, read into memory (the FE matrices lazily)."""
+
+    path: Path
+    name: str
+    meta: dict
+    stations: list
+    case_names: list
+    warnings: list
+    _h: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def open(cls, path: str | Path) -> "Database":
+        """Open and validate; DatabaseError (one line, says what to run) if the
+        file is missing, unreadable, of another schema version or incomplete."""
+        h5py = _h5()
+        path = Path(path)
+        hint = _rebuild_hint(path)
+        if not path.exists():
+            raise DatabaseError(f"{path}: no such database; build it with `sweep build {path.with_suffix('.toml')}`")
+        try:
+            h = h5py.File(path, "r")
+        except OSError as exc:
+            raise DatabaseError(f"{path}: not a readable HDF5 file (truncated or corrupt: {str(exc).split(';')[0]}); {hint}") from None
+        try:
+            ver = h.attrs.get("schema_version")
+            if ver is None or h.attrs.get("tool") != "sweep":
+                raise DatabaseError(f"{path}: not a sweep database (no schema_version attribute); {hint}")
+            if int(ver) != SCHEMA_VERSION:
+                raise DatabaseError(f"{path}: schema version {int(ver)}, this sweep reads version {SCHEMA_VERSION}; {hint}")
+            for g in ("stations", "cases", "stores"):
+                if g not in h:
+                    raise DatabaseError(f"{path}: missing group /{g} (incomplete file); {hint}")
+            try:
+                db = cls._read(h, path)
+            except KeyError as exc:
+                raise DatabaseError(f"{path}: missing dataset {exc} (incomplete file); {hint}") from None
+            except (OSError, ValueError, TypeError) as exc:
+                raise DatabaseError(f"{path}: unreadable content ({exc}); {hint}") from None
+        finally:
+            h.close()
+        return db
+
+    @classmethod
+    def _read(cls, h, path: Path) -> "Database":
+        def strs(d):
+            return [x.decode() if isinstance(x, bytes) else str(x) for x in d[()]]
+
+        meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h.attrs.items()}
+        meta["sources_sha256"] = json.loads(meta.get("sources_sha256", "{}"))
+        st = h["stations"]
+        names = strs(st["names"])
+        kinds = strs(st["kinds"])
+        iface = st["interface"][()]
+        attach = st["attach"][()]
+        pts = st["interface_points"][()]
+        mult = st["fictitious_mass_multiplier"][()]
+        cases = {}
+        for cname, g in h["cases"].items():
+            cases[cname] = {
+                "n_rigid": int(g.attrs["n_rigid"]),
+                "frequency_hz": g["frequency_hz"][()],
+                "generalized_mass": g["generalized_mass"][()],
+                "labels": tuple(strs(g["labels"])),
+                "psi_interface": g["psi_interface"][()],
+                "fictitious_mass": g["fictitious_mass"][()],
+                "psi_output": g["psi_output"][()],
+                "output_dofs": g["output_dofs"][()],
+                "rigid_origin": g["rigid_origin"][()],
+                "rigid_motion": g["rigid_motion"][()] if "rigid_motion" in g else None,
+                "fixed": g["fixed"][()],
+                "clean_frequency_hz": g["clean"]["frequency_hz"][()],
+                "clean_shapes": g["clean"]["shapes"][()],
+                "clean_labels": tuple(strs(g["clean"]["labels"])),
+            }
+        if not cases:
+            raise DatabaseError(f"{path}: no cases in /cases (incomplete file); {_rebuild_hint(path)}")
+        stores = []
+        for sname, g in h["stores"].items():
+            model = None
+            if "fe" in g:
+                f = g["fe"]
+                model = StoreModel(
+                    name=sname, family=g.attrs["family"], kind=g.attrs["kind"], description=g.attrs["description"],
+                    K=f["K"][()], M=f["M"][()], dofs=f["dofs"][()], interface_points=f["interface_points"][()],
+                    interface_components=tuple(int(c) for c in f["interface_components"][()]), output=f["output"][()],
+                    output_labels=tuple(strs(g["output_labels"])), rigid_vectors=f["rigid_vectors"][()],
+                    n_modes=int(f.attrs["n_modes"]), mass=float(g["mass"][()]), cg=g["cg"][()], inertia=g["inertia"][()],
+                    source=f.attrs["source"], mode_names=tuple(strs(f["mode_names"])) if "mode_names" in f else None,
+                )
+            stores.append(
+                ReducedStore(
+                    name=sname, family=g.attrs["family"], kind=g.attrs["kind"], description=g.attrs["description"],
+                    mass=float(g["mass"][()]), cg=g["cg"][()], inertia=g["inertia"][()], m_R=g["m_R"][()], m_RB=g["m_RB"][()],
+                    m_B=g["m_B"][()], omega_B=2 * np.pi * g["frequency_hz"][()], psi_RB_out=g["psi_RB_out"][()],
+                    psi_B_out=g["psi_B_out"][()], output_labels=tuple(strs(g["output_labels"])),
+                    mode_labels=tuple(strs(g["mode_labels"])), model=model, source=g.attrs["source"],
+                )
+            )
+        fe = None
+        if "aircraft" in h:
+            a = h["aircraft"]
+
+            def sparse(grp):
+                shape = tuple(int(x) for x in grp.attrs["shape"])
+                return sp.csr_matrix((grp["data"][()], grp["indices"][()], grp["indptr"][()]), shape=shape)
+
+            fe = FEModel(K=sparse(a["K"]), M=sparse(a["M"]), dofs=a["dofs"][()], grid_ids=a["grid_ids"][()], grid_xyz=a["grid_xyz"][()], name=str(a.attrs["name"]))
+        stations = [
+            Station(
+                name=n, kind=k, interface=tuple((int(g), int(c)) for g, c in iface[i]), attach=tuple(attach[i]),
+                interface_points=tuple(map(tuple, pts[i])), fictitious_mass=None, fictitious_mass_multiplier=float(mult[i]),
+            )
+            for i, (n, k) in enumerate(zip(names, kinds))
+        ]
+        db = cls(path=path, name=str(meta.get("name", path.stem)), meta=meta, stations=stations, case_names=list(cases), warnings=strs(h["warnings"]) if "warnings" in h else [])
+        db._h = {"cases": cases, "stores": stores, "fe": fe}
+        return db
+
+    # ------------------------------------------------------------- access
+    def _case(self, case: str) -> dict:
+        try:
+            return self._h["cases"][case]
+        except KeyError:
+            from .tomlio import suggest
+
+            raise DatabaseError(f"{self.path}: no case '{case}'{suggest(case, self.case_names)} (cases: {', '.join(self.case_names)})") from None
+
+    def aircraft_modes(self, case: str) -> AircraftModes:
+        c = self._case(case)
+        return AircraftModes(
+            case=case,
+            omega=2 * np.pi * c["frequency_hz"],
+            gen_mass=c["generalized_mass"],
+            n_rigid=c["n_rigid"],
+            stations=tuple(s.name for s in self.stations),
+            psi_interface=c["psi_interface"],
+            fictitious_mass=c["fictitious_mass"],
+            psi_output=c["psi_output"],
+            output_dofs=c["output_dofs"],
+            labels=c["labels"],
+            rigid_motion=c["rigid_motion"],
+            rigid_origin=c["rigid_origin"],
+            station_kinds=tuple(s.kind for s in self.stations),
+        )
+
+    def clean(self, case: str) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """(frequency_hz, shapes in xi_A, labels) of the clean aircraft's modes."""
+        c = self._case(case)
+        return c["clean_frequency_hz"], c["clean_shapes"], c["clean_labels"]
+
+    @property
+    def stores(self) -> list[ReducedStore]:
+        return list(self._h["stores"])
+
+    def store(self, name: str) -> ReducedStore:
+        for s in self._h["stores"]:
+            if s.name == name:
+                return s
+        raise DatabaseError(f"{self.path}: no store '{name}'")
+
+    def fe_model(self, case: str) -> FEModel | None:
+        """The constrained aircraft FE model of ``case`` (no fictitious masses), or
+        None when the source had no matrices (a 'modes' aircraft)."""
+        fe = self._h["fe"]
+        if fe is None:
+            return None
+        fixed = [tuple(int(x) for x in p) for p in self._case(case)["fixed"]]
+        return fe.constrain(fixed) if fixed else fe
+
+    def coupler(self, case: str):
+        from .coupling import Coupler
+
+        f, shapes, labels = self.clean(case)
+        return Coupler(self.aircraft_modes(case), self.stores, clean_modes=shapes, clean_labels=list(labels))
