@@ -304,6 +304,14 @@ def _modal_store(spec: StoreSpec, kind: str, stations, recipe: Recipe) -> Reduce
     )
 
 
+def _reduce(m: StoreModel, spec: StoreSpec) -> ReducedStore:
+    p = spec.params
+    return reduce_store(
+        m, p["modes"], max_frequency_hz=p["max_frequency_hz"],
+        effective_mass_fraction=p.get("effective_mass_fraction"), effective_mass_max_hz=p.get("effective_mass_max_hz"),
+    )
+
+
 def _stores(recipe: Recipe, stations: list[Station]) -> list[ReducedStore]:
     from .examples.stores import builtin_store_models
 
@@ -316,11 +324,11 @@ def _stores(recipe: Recipe, stations: list[Station]) -> list[ReducedStore]:
                 m = builtin[spec.params["builtin"]]
                 kind = _store_kind(spec, m.kind, recipe, stations)
                 m = dataclasses.replace(m, name=spec.name, family=spec.family or m.family, kind=kind, description=spec.description or m.description)
-                out.append(reduce_store(m, spec.params["modes"], max_frequency_hz=spec.params["max_frequency_hz"]))
+                out.append(_reduce(m, spec))
             elif spec.source == "matrices":
                 kind = _store_kind(spec, None, recipe, stations)
                 m = _matrix_store(spec, kind, stations, recipe)
-                out.append(reduce_store(m, spec.params["modes"], max_frequency_hz=spec.params["max_frequency_hz"]))
+                out.append(_reduce(m, spec))
             elif spec.source == "rigid":
                 kind = _store_kind(spec, None, recipe, stations)
                 pts, comps = _geometry_for_kind(stations, kind, spec.name, spec.key, recipe)
@@ -441,6 +449,24 @@ def _guidelines(recipe: Recipe, stations, stores, cases: dict) -> list[str]:
 
 
 # ------------------------------------------------------------ the build
+#: modules whose code determines a database's numbers
+_CODE = ("fem", "examples", "modal.py", "build.py", "recipe.py", "database.py", "coupling.py", "entities.py", "checks.py", "nastran.py")
+
+
+def code_fingerprint(parts=_CODE) -> str:
+    """sha256 over the source of the modules that compute a database (or,
+    with other ``parts``, a run): a changed sweep rebuilds what it computed."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for part in parts:
+        p = root / part
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def _hashes(recipe: Recipe) -> tuple[str, dict]:
     base = recipe.path.parent
     src = {}
@@ -516,6 +542,7 @@ def build_content(recipe: Recipe) -> DatabaseContent:
     return DatabaseContent(
         name=recipe.name, recipe_text=recipe.text, recipe_sha256=rsha, sources=src, stations=tuple(stations),
         cases=cases, stores=tuple(stores), fe=fe, warnings=tuple(warnings), source_kind=recipe.aircraft.source,
+        code_sha256=code_fingerprint(),
     )
 
 
@@ -542,6 +569,8 @@ def is_stale(recipe_path: str | Path, db_path: str | Path | None = None) -> str 
     except DatabaseError as exc:
         return str(exc).split(";")[0]
     rsha, src = _hashes(recipe)
+    if db.meta.get("code_sha256") != code_fingerprint():
+        return f"{path} was built by another version of sweep's code"
     if db.meta.get("recipe_sha256") != rsha:
         return f"recipe {recipe.path} changed since {path} was built"
     if db.meta.get("sources_sha256") != src:

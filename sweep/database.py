@@ -57,6 +57,7 @@ class DatabaseContent:
     fe: FEModel | None = None  # free (unconstrained) aircraft model when the source has K and M
     warnings: tuple = ()
     source_kind: str = ""
+    code_sha256: str = ""
 
 
 # ---------------------------------------------------------------- writing
@@ -133,6 +134,7 @@ def write_database(path: str | Path, content: DatabaseContent) -> Path:
             h.attrs["recipe_sha256"] = content.recipe_sha256
             h.attrs["sources_sha256"] = json.dumps(content.sources, sort_keys=True)
             h.attrs["source_kind"] = content.source_kind
+            h.attrs["code_sha256"] = content.code_sha256
             h.attrs["reference"] = "M. Karpel, J. Aircraft 25(8), 1988: fictitious-mass coupling"
             st = h.create_group("stations")
             stations = list(content.stations)

@@ -285,7 +285,14 @@ def store_mode_names(store: StoreModel, psi_full: np.ndarray) -> tuple:
     return tuple(out)
 
 
-def reduce_store(store: StoreModel, n_modes: int | None = None, *, max_frequency_hz: float | None = None) -> ReducedStore:
+def reduce_store(
+    store: StoreModel,
+    n_modes: int | None = None,
+    *,
+    max_frequency_hz: float | None = None,
+    effective_mass_fraction: float | None = None,
+    effective_mass_max_hz: float | None = None,
+) -> ReducedStore:
     """Clamped modes, static constraint modes, m_R, m_RB and m_B of a store.
 
     - clamped modes (Eqs. 4-6): (K_BB - w^2 M_BB) psi_B = 0, m_B = Psi_B^T M_BB Psi_B
@@ -300,7 +307,13 @@ def reduce_store(store: StoreModel, n_modes: int | None = None, *, max_frequency
 
     Clamped modes kept: every mode up to ``max_frequency_hz`` when given
     (the paper's range guideline applied to the stores), at most ``n_modes``
-    (default: the store's own ``n_modes``) when no cutoff is given.
+    (default: the store's own ``n_modes``) when no cutoff is given.  With
+    ``effective_mass_fraction`` also every higher mode, up to
+    ``effective_mass_max_hz`` (default 4 x the cutoff), whose effective mass
+    on some interface coordinate, m_RB[i, j]^2 / m_B[j], is at least that
+    fraction of m_R[i, i]: such modes carry the store's static flexibility
+    (pylon stretch, body bending under the lugs) into the coupling although
+    their frequencies are high.
     """
     name = f"store '{store.name}'"
     K = np.asarray(store.K, dtype=float)
@@ -328,11 +341,17 @@ def reduce_store(store: StoreModel, n_modes: int | None = None, *, max_frequency
         psi_rb = -sl.cho_solve(cho, KIB.T)
     else:
         psi_rb = np.zeros((0, 6))
+    select = None
     if max_frequency_hz is not None and nb and store.n_modes > 0:
         # count the clamped modes below the cutoff (eigenvalues only)
         mu_all = sl.eigh(M[6:, 6:], K[6:, 6:], eigvals_only=True)
-        f_all = 1.0 / np.sqrt(mu_all[mu_all > 0]) / (2 * np.pi)
+        f_all = np.sort(1.0 / np.sqrt(mu_all[mu_all > 0]) / (2 * np.pi))
         k_keep = int(np.sum(f_all <= max_frequency_hz))
+        if effective_mass_fraction is not None:
+            hi = effective_mass_max_hz if effective_mass_max_hz is not None else 4.0 * max_frequency_hz
+            k_scan = int(np.sum(f_all <= hi))
+            select = (k_keep, float(effective_mass_fraction))
+            k_keep = k_scan
         if n_modes is not None:
             k_keep = min(k_keep, int(n_modes))
     # statically determinate: the constraint modes are strain-free rigid motions
@@ -367,6 +386,15 @@ def reduce_store(store: StoreModel, n_modes: int | None = None, *, max_frequency
         psi_B = psi_B * np.sign(psi_B[big, np.arange(k_keep)])
         m_B = np.einsum("ij,ij->j", psi_B, MBB @ psi_B)  # Eq. 5
         m_RB = (MIB + psi_rb.T @ MBB) @ psi_B  # Eq. 14
+        if select is not None:
+            below, frac = select
+            m_R_diag = np.maximum(np.diag(Phi.T @ M @ Phi), 1e-300)
+            eff = (m_RB**2 / m_B[None, :]) / m_R_diag[:, None]
+            keep = np.arange(k_keep) < below
+            keep |= eff.max(axis=0) >= frac
+            idx = np.nonzero(keep)[0]
+            omega_B, psi_B, m_B, m_RB = omega_B[idx], psi_B[:, idx], m_B[idx], m_RB[:, idx]
+            k_keep = idx.size
         full = np.vstack([np.zeros((6, k_keep)), psi_B])
         labels = store_mode_names(store, full)
     else:

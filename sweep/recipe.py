@@ -321,14 +321,17 @@ def _store(s: Table, name: str, base: Path, sources: list) -> StoreSpec:
         which = src.split(":", 1)[1]
         if which not in BUILTIN_STORE_NAMES:
             raise s.error("source", f"no built-in store {which!r}{suggest(which, BUILTIN_STORE_NAMES)} (built-in: {', '.join(BUILTIN_STORE_NAMES)})")
-        s.reject_unknown({"source", "max_frequency_hz", "modes", "family", "description", "kind"})
+        s.reject_unknown({"source", "max_frequency_hz", "effective_mass_fraction", "effective_mass_max_hz", "modes", "family", "description", "kind"})
         return StoreSpec(
             name=name, source="builtin", family=s.str("family", None) or "", kind=s.str("kind", None), description=s.str("description", ""),
-            params={"builtin": which, "max_frequency_hz": s.number("max_frequency_hz", 150.0, positive=True), "modes": s.integer("modes", None, minimum=0)},
+            params={
+                "builtin": which, "max_frequency_hz": s.number("max_frequency_hz", 150.0, positive=True), "modes": s.integer("modes", None, minimum=0),
+                **_mode_selection(s, 0.01),
+            },
             key=s.path,
         )
     if src == "matrices":
-        s.reject_unknown({"source", "stiffness", "mass", "dofs", "interface", "modes", "max_frequency_hz", "grids", "output_grids", "family", "kind", "description"})
+        s.reject_unknown({"source", "stiffness", "mass", "dofs", "interface", "modes", "max_frequency_hz", "effective_mass_fraction", "effective_mass_max_hz", "grids", "output_grids", "family", "kind", "description"})
         p = {k: s.path_to(k, base) for k in ("stiffness", "mass", "dofs")}
         sources += list(p.values())
         if s.has("grids"):
@@ -337,6 +340,9 @@ def _store(s: Table, name: str, base: Path, sources: list) -> StoreSpec:
         p["interface"] = tuple(s.dof_list("interface", length=6))
         p["modes"] = s.integer("modes", 12, minimum=0)
         p["max_frequency_hz"] = s.number("max_frequency_hz", None, positive=True)
+        p.update(_mode_selection(s, None))
+        if p["effective_mass_fraction"] is not None and p["max_frequency_hz"] is None:
+            raise s.error("effective_mass_fraction", "needs max_frequency_hz (the modes below it are always kept)")
         if s.has("output_grids"):
             p["output_grids"] = tuple(int(g) for g in s.list("output_grids"))
         return StoreSpec(name=name, source="matrices", params=p, key=s.path, **_common(s, name))
@@ -367,6 +373,13 @@ def _store(s: Table, name: str, base: Path, sources: list) -> StoreSpec:
         p["m_RB"] = s.matrix("m_RB", 6, k) if k else [[] for _ in range(6)]
         return StoreSpec(name=name, source="modal", params=p, key=s.path, **_common(s, name))
     raise s.error("source", f"{src!r} is not a store source; use builtin:NAME, matrices, rigid or modal{suggest(src, ['matrices', 'rigid', 'modal'])}")
+
+
+def _mode_selection(s: Table, default_fraction) -> dict:
+    frac = s.number("effective_mass_fraction", default_fraction, minimum=0.0)
+    if frac is not None and not frac < 1.0:
+        raise s.error("effective_mass_fraction", f"must be below 1 (a share of m_R's diagonal), got {frac}")
+    return {"effective_mass_fraction": frac, "effective_mass_max_hz": s.number("effective_mass_max_hz", None, positive=True)}
 
 
 def _rigid_params(s: Table, stiffness: bool = True) -> dict:

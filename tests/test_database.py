@@ -337,4 +337,4 @@ def test_example_recipe_is_valid():
     r = load_recipe(EXAMPLE)
     assert r.name == "example-fighter" and r.aircraft.modes == 100
     assert [s.name for s in r.stations] == ["tip", "outboard", "midwing", "inboard", "fuselage"]
-    assert len(r.stores) == 11
+    assert len(r.stores) == 16

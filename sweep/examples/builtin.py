@@ -16,7 +16,10 @@ Defaults, and why
   0.075 %, 100 modes bring every case below 0.035 %.  The rule that fits is
   n >= 2 x (coupled elastic modes) + (loaded interface DOFs), with margin.
   See reports/studies for the convergence with n.
-- store clamped modes up to 150 Hz, 2.5 times the ~60 Hz coupled range.
+- store clamped modes up to 150 Hz, 2.5 times the ~60 Hz coupled range, and
+  the higher ones (to 600 Hz) with at least 1 % effective mass on an
+  interface coordinate: measured on the Mk 84 pair, the 150 Hz cutoff alone
+  leaves 0.075 %, the effective-mass modes bring it to 0.007 %.
 - ``multiplier = 2``: M_F(s) = 2 diag(m_R) of the heaviest store that fits
   station s (the paper recommends at least 1).
 """
@@ -39,6 +42,9 @@ __all__ = ["ExampleCase", "example_case", "example_stores", "DEFAULT_MODES", "ST
 
 DEFAULT_MODES = 100
 STORE_CUTOFF_HZ = 150.0
+#: higher clamped modes kept when their effective mass on an interface
+#: coordinate is at least this share of m_R's diagonal (up to 4 x the cutoff)
+STORE_EFFECTIVE_MASS = 0.01
 DEFAULT_MULTIPLIER = 2.0
 
 
@@ -62,7 +68,9 @@ class ExampleCase:
 @lru_cache(maxsize=2)
 def example_stores(cutoff_hz: float = STORE_CUTOFF_HZ) -> tuple:
     """The reduced built-in catalogue (clamped modes up to ``cutoff_hz``)."""
-    return tuple(reduce_store(s, max_frequency_hz=cutoff_hz) for s in builtin_store_models().values())
+    return tuple(
+        reduce_store(s, max_frequency_hz=cutoff_hz, effective_mass_fraction=STORE_EFFECTIVE_MASS) for s in builtin_store_models().values()
+    )
 
 
 @lru_cache(maxsize=16)

@@ -18,12 +18,15 @@ distribution (slender bodies, so I_yy = I_zz ~ m L^2 / 12 about the CG):
 store               store mass   length     diameter     notes
 ==================  ===========  =========  ===========  ==========================
 370-gal fuel tank   160 kg dry   5.3 m      0.68 m       1,400 L of JP-8 at 0.80 kg/L
-                    + 1,120 kg                            = 1,120 kg fuel when full
+                    + 1,120 kg                            = 1,120 kg fuel when full;
+                                                          five fuel states 100/75/50/25/0 %
 Mk 84 (2,000 lb)    925 kg       3.28 m     0.458 m      low-drag general purpose bomb
 Mk 82 (500 lb)      241 kg       2.21 m     0.273 m
+GBU-12 class        228 kg       3.27 m     0.273 m      Mk 82 body with laser guidance kit
+GBU-31 class        935 kg       3.88 m     0.458 m      Mk 84 body with GPS tail kit
 TER + 3 x Mk 82     41 kg rack   -          -            TER-9/A class triple ejector rack
 AIM-120 class       152 kg       3.66 m     0.178 m      on a 40 kg LAU-129 class launcher
-AIM-9 class         85 kg        3.02 m     0.127 m      on a 40 kg wing-tip launcher
+AIM-9 class         85 kg        3.02 m     0.127 m      on a 40 kg wing-tip or underwing launcher
 targeting pod       200 kg       2.39 m     0.30 m       Sniper/LITENING class
 jammer pod          270 kg       2.8 m      0.25 m       ALQ-131 class; rigid-body data only
 ==================  ===========  =========  ===========  ==========================
@@ -204,12 +207,12 @@ BOMB_PYLON = Pylon(EI_pitch=2.0e6, EI_lateral=2.2e6, GJ=0.95e6, **HEAVY_PYLON)
 
 def _tank(fraction: float) -> StoreModel:
     fuel = 1120.0 * fraction
-    label = {1.0: "full", 0.5: "half", 0.0: "empty"}[fraction]
+    label = {1.0: "full", 0.75: "75", 0.5: "half", 0.25: "25", 0.0: "empty"}[fraction]
     # fuel fills from the bottom; lumped on the axis between 10 % and 90 % of the length
     return _pylon_store(
         f"tank370-{label}",
         "tank370",
-        f"370-gal external fuel tank, {label} ({fuel:.0f} kg JP-8), on a wing pylon",
+        f"370-gal external fuel tank, {fraction:.0%} fuel ({fuel:.0f} kg JP-8), on a wing pylon",
         Body(length=5.3, diameter=0.68, shell_mass=160.0, contents_mass=fuel, EI=4.0e6, x_centre=0.25, n_el=16),
         Pylon(EI_pitch=1.1e7, EI_lateral=5.0e6, GJ=4.0e6, **HEAVY_PYLON),
         n_modes=5,
@@ -228,6 +231,25 @@ def _mk82() -> StoreModel:
     return _pylon_store(
         "mk82", "mk82", "Mk 82 500-lb general-purpose bomb on a wing pylon",
         Body(length=2.21, diameter=0.273, shell_mass=90.0, contents_mass=151.0, contents_span=(0.15, 0.8), EI=2.5e6, x_centre=0.1, n_el=10),
+        BOMB_PYLON,
+    )
+
+
+def _gbu12() -> StoreModel:
+    """Laser-guided 500-lb class bomb: Mk 82 body with a guidance kit forward
+    and a folding wing aft (longer, mass moved forward)."""
+    return _pylon_store(
+        "gbu12", "gbu12", "GBU-12 class laser-guided 500-lb bomb on a wing pylon",
+        Body(length=3.27, diameter=0.273, shell_mass=105.0, contents_mass=123.0, contents_span=(0.05, 0.6), EI=2.5e6, x_centre=-0.2, n_el=12),
+        BOMB_PYLON,
+    )
+
+
+def _gbu31() -> StoreModel:
+    """2,000-lb class bomb with a GPS tail kit (Mk 84 body, heavier tail)."""
+    return _pylon_store(
+        "gbu31", "gbu31", "GBU-31 class GPS-guided 2,000-lb bomb on a wing pylon",
+        Body(length=3.88, diameter=0.458, shell_mass=330.0, contents_mass=605.0, contents_span=(0.1, 0.7), EI=8.0e6, x_centre=0.3, n_el=14),
         BOMB_PYLON,
     )
 
@@ -316,8 +338,13 @@ def _aim120(kind: str) -> StoreModel:
     )
 
 
-def _aim9() -> StoreModel:
+def _aim9(kind: str = "tip-rail") -> StoreModel:
     body = Body(length=3.02, diameter=0.127, shell_mass=45.0, contents_mass=40.0, contents_span=(0.2, 0.7), EI=2.5e5, n_el=12)
+    if kind == "pylon":
+        return _rail_missile(
+            "aim9-pylon", "aim9", "AIM-9 class short-range air-to-air missile on an underwing pylon and launcher",
+            "pylon", body, 40.0, pylon=Pylon(height=0.40, mass=85.0, EI_pitch=6.0e6, EI_lateral=2.5e6, GJ=1.8e6),
+        )
     return _rail_missile(
         "aim9", "aim9", "AIM-9 class short-range air-to-air missile on the wing-tip launcher",
         "tip-rail", body, 40.0, pylon=None,
@@ -359,16 +386,17 @@ def _jammer_pod() -> StoreModel:
 @lru_cache(maxsize=1)
 def _catalogue() -> tuple:
     return (
-        _tank(1.0), _tank(0.5), _tank(0.0),
-        _mk84(), _mk82(), _ter_mk82x3(),
-        _aim120("pylon"), _aim120("tip-rail"), _aim9(),
+        _tank(1.0), _tank(0.75), _tank(0.5), _tank(0.25), _tank(0.0),
+        _mk84(), _gbu31(), _mk82(), _gbu12(), _ter_mk82x3(),
+        _aim120("pylon"), _aim120("tip-rail"), _aim9("tip-rail"), _aim9("pylon"),
         _targeting_pod(), _jammer_pod(),
     )
 
 
 BUILTIN_STORE_NAMES = (
-    "tank370-full", "tank370-half", "tank370-empty", "mk84", "mk82", "ter-mk82x3",
-    "aim120", "aim120-tip", "aim9", "tgp", "jammer-pod",
+    "tank370-full", "tank370-75", "tank370-half", "tank370-25", "tank370-empty",
+    "mk84", "gbu31", "mk82", "gbu12", "ter-mk82x3",
+    "aim120", "aim120-tip", "aim9", "aim9-pylon", "tgp", "jammer-pod",
 )
 
 

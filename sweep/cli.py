@@ -1,0 +1,139 @@
+"""The ``sweep`` command: build, enumerate, run, report.
+
+This is the only module that reads argv or the environment.  Every error
+sweep raises on purpose (a SweepError) is printed as one line on stderr with
+exit status 2; a run whose audit exceeds its tolerance exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import SweepError
+
+EXIT_INPUT = 2
+EXIT_AUDIT = 3
+
+
+def _build(a) -> int:
+    from .build import build
+
+    path = build(a.recipe, a.output)
+    from .database import Database
+
+    db = Database.open(path)
+    print(f"wrote {path}: cases {', '.join(db.case_names)}; {len(db.stations)} stations; {len(db.stores)} stores")
+    for case in db.case_names:
+        m = db.aircraft_modes(case)
+        print(f"  {case}: {m.n_modes} aircraft modes ({m.n_rigid} rigid-body) up to {m.frequency_hz[-1]:.1f} Hz with fictitious masses")
+    for w in db.warnings:
+        print(f"  guideline warning: {w}")
+    return 0
+
+
+def _enumerate(a) -> int:
+    from .config import load_config
+    from .engine import enumerate_to_parquet, prepare
+
+    cfg = load_config(a.config)
+    db, space, cases = prepare(cfg)
+    n = space.count()
+    out = cfg.out_dir / "configurations.parquet"
+    enumerate_to_parquet(space, out)
+    print(f"{cfg.name}: {n} configurations (of {space.raw_count} raw combinations)")
+    for c in cases:
+        print(f"  {c}: {n} configurations")
+    shown = 0
+    for batch in space.iter_batches(min(n, 5) or 1):
+        for cid, L, m in zip(space.config_ids(batch), space.names(batch), space.masses(batch)):
+            print(f"  {cid}  {m:7.1f} kg  " + ", ".join(f"{k}={v}" for k, v in L.items()))
+            shown += 1
+        break
+    print(f"wrote {out}")
+    return 0
+
+
+def _run(a) -> int:
+    from .config import load_config
+    from .engine import run
+
+    cfg = load_config(a.config)
+    s = run(cfg, jobs=a.jobs, fresh=a.fresh, audit=a.audit, progress=not a.quiet)
+    out = s.out_dir
+    print(f"{cfg.name}: {s.configurations} configurations x {len(s.cases)} cases in {s.timings['total_s']:.1f} s "
+          f"(solve {s.timings['solve_s']:.1f} s); {len(s.failed)} failed")
+    print(f"  tables: {out / 'frequencies.parquet'}, {out / 'configurations.parquet'}, {out / 'audit.parquet'}")
+    print(f"  log: {out / 'run.log'}; summary: {out / 'run.json'}")
+    if s.audit_worst_percent is not None:
+        verdict = "within" if s.audit_ok else "EXCEEDS"
+        mass = f", generalized mass {s.audit_worst_mass_percent:.2f} %" if s.audit_worst_mass_percent is not None else ""
+        print(f"  audit: largest frequency error {s.audit_worst_percent:.4f} % ({verdict} the tolerance {cfg.audit.tolerance_percent} %){mass}")
+    if not s.audit_ok:
+        print(f"error: {cfg.path}: audit.tolerance_percent: the coupled frequencies differ from the direct solution by "
+              f"{s.audit_worst_percent:.4f} %, more than {cfg.audit.tolerance_percent} % (see {out / 'audit.parquet'})", file=sys.stderr)
+    return s.exit_code
+
+
+def _report(a) -> int:
+    from .config import load_config
+    from .report import write_report
+
+    cfg = load_config(a.config)
+    path = write_report(cfg)
+    print(f"wrote {path}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sweep", description="Vibration modes of an aircraft under every external-store loading (Karpel's fictitious-mass coupling).")
+    p.add_argument("--version", action="version", version=f"sweep {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress details to stderr")
+    sub = p.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="build databases/NAME.h5 from a recipe")
+    b.add_argument("recipe", help="databases/NAME.toml")
+    b.add_argument("-o", "--output", help="database file (default: NAME.h5 beside the recipe)")
+    b.set_defaults(func=_build)
+    e = sub.add_parser("enumerate", help="count the loadings of a sweep config and write configurations.parquet")
+    e.add_argument("config", help="configs/NAME.toml")
+    e.set_defaults(func=_enumerate)
+    r = sub.add_parser("run", help="solve every loading and write the Parquet tables")
+    r.add_argument("config", help="configs/NAME.toml")
+    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: the config's, else 2)")
+    r.add_argument("--fresh", action="store_true", help="discard finished parts and start over")
+    r.add_argument("--audit", type=int, default=None, metavar="K", help="configurations per case checked against the direct solution")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_run)
+    rp = sub.add_parser("report", help="write reports/NAME/report.html")
+    rp.add_argument("config", help="configs/NAME.toml")
+    rp.set_defaults(func=_report)
+    return p
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
+    console = logging.StreamHandler(sys.stderr)
+    console.setLevel(logging.INFO if a.verbose else logging.WARNING)
+    console.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+    logging.getLogger().addHandler(console)
+    if getattr(a, "jobs", None) is not None and a.jobs < 1:
+        print(f"error: --jobs: must be at least 1, got {a.jobs}", file=sys.stderr)
+        return EXIT_INPUT
+    if getattr(a, "audit", None) is not None and a.audit < 0:
+        print(f"error: --audit: must be 0 or more, got {a.audit}", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        return a.func(a)
+    except SweepError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("interrupted: finished batches are kept; run the same command again to continue", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,193 @@
+"""Sweep configs (configs/NAME.toml): TOML in, a validated frozen dataclass out.
+
+Syntax and types are checked here, with one-line errors naming the file, the
+key and the value.  Names of stations and stores are checked against the
+database by the enumerator (:func:`sweep.enumerate.build_space`) once the
+database is open, with suggestions for misspellings.  The keys are
+documented in docs/config.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import InputError
+from .tomlio import Table, load_toml
+
+__all__ = ["SweepConfig", "AuditSpec", "CheckSpec", "load_config", "CHECK_TYPES"]
+
+CHECK_TYPES = ("ratio_band", "separation", "min_frequency")
+
+
+@dataclass(frozen=True)
+class AuditSpec:
+    sample: int = 20  # random configurations checked against the direct solution, per case
+    tolerance_percent: float = 0.05  # largest |Eq. 24 error| allowed; above it the run exits 3
+    mass_tolerance_percent: float | None = None  # optional limit on |Eq. 25 error|
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CheckSpec:
+    """A frequency-placement check for the report (issue: reports).
+
+    ratio_band   f(numerator) / f(denominator) must lie in [min, max]
+    separation   every mode whose label contains ``modes`` must be at least
+                 ``min_percent`` % away from the mode labelled ``reference``
+    min_frequency  the mode labelled ``label`` must be at least ``min_hz``
+    """
+
+    name: str
+    type: str
+    params: dict
+    symmetry: tuple | None = None  # cases it applies to (default: all)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    name: str
+    path: Path
+    text: str
+    database: Path  # the recipe (databases/NAME.toml)
+    symmetry: tuple | None  # None: every case of the database
+    modes: int  # coupled modes reported per case, rigid-body modes included
+    max_frequency_hz: float | None
+    options: dict  # station -> list of option names
+    rules: tuple
+    include: tuple
+    exclude: tuple
+    audit: AuditSpec
+    checks: tuple
+    jobs: int = 2
+    batch_size: int = 512
+    scheduler: str | None = None
+    reports: Path = field(default_factory=lambda: Path("reports"))
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+    @property
+    def out_dir(self) -> Path:
+        return self.reports / self.name
+
+
+def _resolve(value: str, config_path: Path) -> Path:
+    """A relative path: from the working directory if it exists there, else
+    from the config file's folder."""
+    p = Path(value)
+    if p.is_absolute() or p.exists():
+        return p
+    q = config_path.parent / p
+    return q if q.exists() else p
+
+
+def load_config(path: str | Path) -> SweepConfig:
+    path = Path(path)
+    data, text = load_toml(path)
+    f = str(path)
+    t = Table(data, f)
+    t.reject_unknown({"name", "database", "symmetry", "modes", "max_frequency_hz", "stations", "rules", "include", "exclude", "audit", "checks", "run", "reports"})
+    name = t.str("name", path.stem)
+    if not name or any(c in name for c in "/\\") or name in (".", ".."):
+        raise t.error("name", f"must be a plain folder name, got {name!r}")
+    db = t.str("database")
+    database = _resolve(db, path)
+    if not database.exists():
+        raise t.error("database", f"recipe {db!r} not found (looked in {Path.cwd()} and {path.parent})")
+    if database.suffix != ".toml":
+        raise t.error("database", f"must name the database recipe (.toml), got {db!r}")
+    symmetry = None
+    if t.has("symmetry"):
+        sy = t.list("symmetry")
+        if not sy or any(not isinstance(s, str) for s in sy) or len(set(sy)) != len(sy):
+            raise t.error("symmetry", f"must be a non-empty list of distinct case names, got {sy!r}")
+        symmetry = tuple(sy)
+    modes = t.integer("modes", 15)
+    if modes < 1:
+        raise t.error("modes", f"must be a positive number of modes, got {modes}")
+    fmax = t.number("max_frequency_hz", None, positive=True)
+    st = t.sub("stations", required=True)
+    options = {}
+    top_keys = {"name", "database", "symmetry", "modes", "max_frequency_hz", "rules", "include", "exclude", "reports"}
+    for s in st.keys():
+        if s in top_keys:
+            raise st.error(s, f"'{s}' is a top-level key: in TOML it must come before the first [table] header, or it belongs to that table")
+        v = st.list(s)
+        if not v:
+            raise st.error(s, "lists no options (use [\"empty\"] for a station that stays empty)")
+        for i, x in enumerate(v):
+            if not isinstance(x, str):
+                raise st.error(f"{s}[{i}]", f"must be a store name or \"empty\", got {x!r}")
+        options[s] = list(v)
+    rules = t.list("rules", [])
+    for i, r in enumerate(rules):
+        if not isinstance(r, str):
+            raise t.error(f"rules[{i}]", f"must be a sentence (string), got {r!r}")
+    loads = {}
+    for key in ("include", "exclude"):
+        lst = t.list(key, [])
+        for i, e in enumerate(lst):
+            if not isinstance(e, dict) or any(not isinstance(v, str) for v in e.values()):
+                raise t.error(f"{key}[{i}]", f"must be a table station = \"store\", got {e!r}")
+        loads[key] = tuple(dict(e) for e in lst)
+    a = t.sub("audit")
+    audit = AuditSpec()
+    if a is not None:
+        a.reject_unknown({"sample", "tolerance_percent", "mass_tolerance_percent", "seed"})
+        audit = AuditSpec(
+            sample=a.integer("sample", 20, minimum=0),
+            tolerance_percent=a.number("tolerance_percent", 0.05, positive=True),
+            mass_tolerance_percent=a.number("mass_tolerance_percent", None, positive=True),
+            seed=a.integer("seed", 0, minimum=0),
+        )
+    checks = []
+    for i, c in enumerate(t.list("checks", [])):
+        ct = Table(c, f, f"checks[{i}]")
+        typ = ct.str("type", choices=CHECK_TYPES)
+        common = {"type", "name", "symmetry"}
+        if typ == "ratio_band":
+            ct.reject_unknown(common | {"numerator", "denominator", "min", "max"})
+            params = {"numerator": ct.str("numerator"), "denominator": ct.str("denominator"), "min": ct.number("min", 0.0, minimum=0.0), "max": ct.number("max", float("inf"), positive=True) if ct.has("max") else float("inf")}
+            if params["min"] >= params["max"]:
+                raise ct.error("min", f"must be below max ({params['min']} >= {params['max']})")
+        elif typ == "separation":
+            ct.reject_unknown(common | {"modes", "reference", "min_percent"})
+            params = {"modes": ct.str("modes"), "reference": ct.str("reference"), "min_percent": ct.number("min_percent", positive=True)}
+        else:
+            ct.reject_unknown(common | {"label", "min_hz"})
+            params = {"label": ct.str("label"), "min_hz": ct.number("min_hz", positive=True)}
+        sym = None
+        if ct.has("symmetry"):
+            sym = ct.list("symmetry")
+            if any(not isinstance(s, str) for s in sym):
+                raise ct.error("symmetry", f"must be a list of case names, got {sym!r}")
+            sym = tuple(sym)
+        checks.append(CheckSpec(name=ct.str("name", f"check {i + 1}"), type=typ, params=params, symmetry=sym))
+    r = t.sub("run")
+    jobs, batch, sched = 2, 512, None
+    if r is not None:
+        r.reject_unknown({"jobs", "batch_size", "scheduler"})
+        jobs = r.integer("jobs", 2, minimum=1)
+        batch = r.integer("batch_size", 512, minimum=1)
+        sched = r.str("scheduler", None)
+    reports = Path(t.str("reports", "reports"))
+    return SweepConfig(
+        name=name, path=path, text=text, database=database, symmetry=symmetry, modes=modes, max_frequency_hz=fmax,
+        options=options, rules=tuple(rules), include=loads["include"], exclude=loads["exclude"], audit=audit,
+        checks=tuple(checks), jobs=jobs, batch_size=batch, scheduler=sched, reports=reports,
+    )
+
+
+def check_cases(cfg: SweepConfig, available) -> tuple:
+    """The cases to run: the config's, each present in the database."""
+    from .tomlio import suggest
+
+    if cfg.symmetry is None:
+        return tuple(available)
+    for i, c in enumerate(cfg.symmetry):
+        if c not in available:
+            raise InputError(f"case {c!r} is not in the database{suggest(c, available)} (cases: {', '.join(available)})", file=str(cfg.path), key=f"symmetry[{i}]")
+    return cfg.symmetry

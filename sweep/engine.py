@@ -1,0 +1,427 @@
+"""The sweep runner: every loading, every case, on worker processes, into Parquet.
+
+Flow of :func:`run`
+    1. build the database when it is missing or stale (say so);
+    2. enumerate the loading space (streaming) and write configurations.parquet;
+    3. cut the enumeration into fixed batches (``[run] batch_size``; the same
+       batches whatever the number of workers) and solve each (case, batch)
+       on a worker with the batched coupling (Coupler.solve_batch); each
+       result is one part file, parts/<case>/part-NNNNNN.parquet, written
+       atomically, with the batch's failed configurations in its metadata;
+    4. merge the parts in enumeration order into frequencies.parquet and add
+       the status column to configurations.parquet (both atomic);
+    5. audit a seeded sample (plus the clean and the heaviest loading)
+       against the direct solution into audit.parquet;
+    6. write run.json.
+A run killed at any moment and started again with the same command finds
+the finished parts and solves only the rest: the final tables hold every
+configuration exactly once.  Workers open the database once per process and
+pin BLAS to one thread; parallelism comes from the processes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import SweepConfig, check_cases
+from .coupling import EMPTY as EMPTY_CODE
+from .database import Database
+from .enumerate import EMPTY, LoadingSpace, StoreInfo, build_space
+from .build import code_fingerprint
+from .errors import SweepError
+
+__all__ = ["RunSummary", "prepare", "enumerate_to_parquet", "run", "worker_solve"]
+
+log = logging.getLogger("sweep.run")
+
+#: process-local cache of opened databases and couplers (workers open the file once)
+_OPEN: dict = {}
+
+
+@dataclass
+class RunSummary:
+    out_dir: Path
+    configurations: int
+    cases: tuple
+    failed: dict = field(default_factory=dict)  # config_id -> message
+    timings: dict = field(default_factory=dict)
+    audit_worst_percent: float | None = None
+    audit_worst_mass_percent: float | None = None
+    audit_ok: bool = True
+    solved_now: int = 0
+    resumed: int = 0
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.audit_ok else 3
+
+
+def _file_sha(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# ------------------------------------------------------------------ set-up
+def prepare(cfg: SweepConfig, announce=print) -> tuple[Database, LoadingSpace, tuple]:
+    """Database (built if missing or stale), loading space and cases."""
+    from .build import ensure_database
+
+    db_path = ensure_database(cfg.database, announce)
+    db = Database.open(db_path)
+    cases = check_cases(cfg, db.case_names)
+    catalogue = {s.name: StoreInfo(name=s.name, family=s.family, mass_kg=float(s.mass), kind=s.kind) for s in db.stores}
+    kinds = {s.name: s.kind for s in db.stations}
+    space = build_space(
+        [s.name for s in db.stations], cfg.options, catalogue, kinds, list(cfg.rules), list(cfg.include), list(cfg.exclude), source=str(cfg.path)
+    )
+    return db, space, cases
+
+
+def _code_tables(space: LoadingSpace, db: Database) -> list[np.ndarray]:
+    """Per station: option index -> store index of the database (EMPTY_CODE for empty)."""
+    index = {s.name: i for i, s in enumerate(db.stores)}
+    return [np.array([EMPTY_CODE if c == EMPTY else index[c] for c in ch], dtype=np.int64) for ch in space.choices]
+
+
+def enumerate_to_parquet(space: LoadingSpace, out: Path, *, batch_size: int = 65536, sample: np.ndarray | None = None, status: dict | None = None) -> dict:
+    """Write configurations.parquet (streaming, atomic); returns the heaviest
+    loading and the loadings at the enumeration indices ``sample``."""
+    from .results import StreamWriter, configurations_schema, configurations_table
+
+    heavy = (-1.0, None)
+    picked = {}
+    sample = np.sort(np.asarray([] if sample is None else sample, dtype=np.int64))
+    start = 0
+    with StreamWriter(out, configurations_schema(list(space.stations), status is not None)) as w:
+        for batch in space.iter_batches(batch_size):
+            ids = space.config_ids(batch)
+            masses = space.masses(batch)
+            counts = space.counts(batch)
+            st = None
+            if status is not None:
+                st = [status.get(i, "ok") for i in ids]
+            w.write(configurations_table(space.stations, space.choices, batch, ids, masses, counts, st))
+            k = int(np.argmax(masses))
+            if masses[k] > heavy[0]:
+                heavy = (float(masses[k]), batch[k].copy())
+            lo, hi = np.searchsorted(sample, [start, start + len(batch)])
+            for j in sample[lo:hi]:
+                picked[int(j)] = batch[j - start].copy()
+            start += len(batch)
+    return {"heaviest": heavy[1], "heaviest_mass_kg": heavy[0], "sample": picked, "count": start}
+
+
+# ------------------------------------------------------------------ workers
+def _open_cached(db_path: str, db_sha: str, case: str):
+    key = (db_path, db_sha)
+    entry = _OPEN.get(key)
+    if entry is None:
+        _OPEN.clear()  # one database per worker at a time
+        entry = {"db": Database.open(db_path), "couplers": {}}
+        _OPEN[key] = entry
+    cp = entry["couplers"].get(case)
+    if cp is None:
+        cp = entry["db"].coupler(case)
+        entry["couplers"][case] = cp
+    return entry["db"], cp
+
+
+def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: list, n_keep: int, fmax: float | None, part: str) -> tuple:
+    """Solve one (case, batch) and write its part file atomically.
+
+    Returns (part, configurations, failed, seconds)."""
+    from threadpoolctl import threadpool_limits
+
+    from .results import frequency_table, write_table
+
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=1):
+        db, cp = _open_cached(db_path, db_sha, case)
+        res = cp.solve_batch(codes, n_keep)
+    keep = res.ok[:, None] & np.isfinite(res.frequency_hz)
+    if fmax is not None:
+        keep &= res.frequency_hz <= fmax
+    table = frequency_table(
+        ids, case, res.frequency_hz, res.generalized_mass, res.label, res.label_mac, res.store_energy_fraction,
+        res.station_max, list(cp.reference_labels), list(cp.stations), keep,
+    )
+    failed = {ids[i]: res.message[i] for i in np.nonzero(~res.ok)[0]}
+    meta = dict(table.schema.metadata or {})
+    meta[b"sweep.failed"] = json.dumps(failed).encode()
+    write_table(table.replace_schema_metadata(meta), part)
+    return part, len(ids), len(failed), time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------ run
+def _manifest(cfg: SweepConfig, db: Database, db_sha: str, cases, n_keep: int, count: int) -> dict:
+    return {
+        "config_sha256": cfg.sha256,
+        "database_sha256": db_sha,
+        "batch_size": cfg.batch_size,
+        "modes": n_keep,
+        "max_frequency_hz": cfg.max_frequency_hz,
+        "cases": list(cases),
+        "configurations": count,
+        "tool_version": __version__,
+        "code_sha256": code_fingerprint(("coupling.py", "engine.py", "results.py", "enumerate.py")),
+    }
+
+
+def _parts_dir(cfg: SweepConfig) -> Path:
+    return cfg.out_dir / "parts"
+
+
+def _prepare_parts(cfg: SweepConfig, manifest: dict, fresh: bool) -> None:
+    import shutil
+
+    pdir = _parts_dir(cfg)
+    mfile = pdir / "manifest.json"
+    if pdir.exists():
+        old = None
+        try:
+            old = json.loads(mfile.read_text())
+        except (OSError, ValueError):
+            pass
+        if fresh or old != manifest:
+            if not fresh and old is not None:
+                log.info("config, database or tool changed since the finished parts were written: starting over")
+            shutil.rmtree(pdir)
+    pdir.mkdir(parents=True, exist_ok=True)
+    for tmp in pdir.rglob(".*.tmp-*"):
+        tmp.unlink(missing_ok=True)  # left by a killed worker
+    tmp = mfile.with_name(".manifest.json.tmp")
+    tmp.write_text(json.dumps(manifest, indent=1))
+    os.replace(tmp, mfile)
+
+
+def _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, done: set):
+    from .results import part_is_valid
+
+    for case in cases:
+        cdir = _parts_dir(cfg) / case
+        cdir.mkdir(parents=True, exist_ok=True)
+        for b, batch in enumerate(space.iter_batches(cfg.batch_size)):
+            part = cdir / f"part-{b:06d}.parquet"
+            if part.exists() and part_is_valid(part):
+                done.add(str(part))
+                continue
+            codes = np.column_stack([tables[s][batch[:, s]] for s in range(batch.shape[1])])
+            yield (str(db_path), db_sha, case, codes, space.config_ids(batch), n_keep, cfg.max_frequency_hz, str(part)), len(batch)
+
+
+def _worker_died(exc: BaseException) -> bool:
+    name = type(exc).__name__
+    return "TerminatedWorker" in name or "BrokenProcessPool" in name
+
+
+def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progress, total, initial) -> int:
+    """Run every unfinished (case, batch); a worker that dies is replaced and
+    its batch solved again.  Returns the configuration-cases solved now."""
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+
+    solved = 0
+    bar = tqdm(total=total, initial=initial, unit="config", desc="solving", file=sys.stderr, disable=not progress, mininterval=0.5, smoothing=0.1)
+    try:
+        for attempt in range(4):
+            pending = _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, set())
+            try:
+                if jobs <= 1:
+                    for args, n in pending:
+                        worker_solve(*args)
+                        solved += n
+                        bar.update(n)
+                else:
+                    with Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", pre_dispatch="2*n_jobs") as par:
+                        for _part, n, _nfail, _secs in par(delayed(worker_solve)(*args) for args, _ in pending):
+                            solved += n
+                            bar.update(n)
+                return solved
+            except Exception as exc:
+                if not _worker_died(exc):
+                    raise
+                log.warning("a worker process died (%s); restarting workers for the remaining batches", type(exc).__name__)
+        raise SweepError("workers kept dying; the finished parts are kept: run the same command again to continue")
+    finally:
+        bar.close()
+
+
+def _finished_parts(cfg, cases, count: int) -> tuple[int, int]:
+    """(finished parts, their configuration-cases) already in the parts folder."""
+    from .results import part_is_valid
+
+    parts = configs = 0
+    nb = (count + cfg.batch_size - 1) // cfg.batch_size
+    for case in cases:
+        for b in range(nb):
+            p = _parts_dir(cfg) / case / f"part-{b:06d}.parquet"
+            if p.exists() and part_is_valid(p):
+                parts += 1
+                configs += min(cfg.batch_size, count - b * cfg.batch_size)
+    return parts, configs
+
+
+def _read_failed(parts: list[Path]) -> dict:
+    import pyarrow.parquet as pq
+
+    failed = {}
+    for p in parts:
+        md = pq.read_schema(p).metadata or {}
+        failed.update(json.loads(md.get(b"sweep.failed", b"{}")))
+    return failed
+
+
+def _audit(cfg: SweepConfig, db: Database, space: LoadingSpace, cases, picked: dict, heaviest, n_keep: int, sample_size: int) -> tuple[list[dict], list[str]]:
+    """Direct solutions of the sample; rows of audit.parquet and notes."""
+    from .audit import compare_with_direct
+
+    notes = []
+    rows: list[dict] = []
+    loadings = []
+    loadings.append(("clean", {}))
+    if heaviest is not None:
+        loadings.append(("heaviest", {st: ch[heaviest[i]] for i, (st, ch) in enumerate(zip(space.stations, space.choices))}))
+    for j in sorted(picked)[:sample_size]:
+        b = picked[j]
+        loadings.append(("sample", {st: ch[b[i]] for i, (st, ch) in enumerate(zip(space.stations, space.choices))}))
+    for case in cases:
+        model = db.fe_model(case)
+        if model is None:
+            notes.append(f"case {case}: the database has no FE matrices (a 'modes' aircraft); no direct audit")
+            continue
+        cp = db.coupler(case)
+        store_models = {s.name: s.model for s in db.stores}
+        for reason, L in loadings:
+            L = {k: v for k, v in L.items() if v != EMPTY}
+            missing = [v for v in L.values() if store_models.get(v) is None]
+            cid = _cid(L)
+            if missing:
+                notes.append(f"{case} {cid}: store {missing[0]} has no FE model (measured data); not audited")
+                continue
+            c = compare_with_direct(cp, model, db.stations, store_models, L, n_keep)
+            for i in range(len(c.frequency_hz)):
+                rows.append(
+                    {
+                        "config_id": cid, "symmetry": case, "mode": i + 1, "frequency_hz": float(c.frequency_hz[i]),
+                        "direct_frequency_hz": float(c.direct_frequency_hz[i]), "frequency_error_percent": float(c.frequency_error_percent[i]),
+                        "generalized_mass": float(c.generalized_mass[i]), "direct_generalized_mass": float(c.direct_generalized_mass[i]),
+                        "generalized_mass_error_percent": (None if np.isnan(c.generalized_mass_error_percent[i]) else float(c.generalized_mass_error_percent[i])),
+                        "mac": float(c.mac[i]), "reason": reason,
+                    }
+                )
+    return rows, notes
+
+
+def _cid(loading: dict) -> str:
+    from .enumerate import config_id
+
+    return config_id(loading)
+
+
+def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit: int | None = None, progress: bool = True, announce=print) -> RunSummary:
+    """Run a sweep config end to end (see the module docstring)."""
+    from .results import frequency_schema, merge_parts, audit_table, write_table
+
+    t0 = time.perf_counter()
+    out = cfg.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(out / "run.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+    logger = logging.getLogger("sweep")
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        log.info("sweep %s: config %s (sha256 %s)", __version__, cfg.path, cfg.sha256[:12])
+        db, space, cases = prepare(cfg, announce)
+        db_sha = _file_sha(db.path)
+        count = space.count()
+        n_keep = cfg.modes
+        jobs = cfg.jobs if jobs is None else int(jobs)
+        sample_size = cfg.audit.sample if audit is None else int(audit)
+        announce(f"{cfg.name}: {count} configurations x {len(cases)} cases ({', '.join(cases)}), {n_keep} modes each, {jobs} worker(s)")
+        log.info("%d configurations (raw %d) x cases %s", count, space.raw_count, list(cases))
+        t1 = time.perf_counter()
+        rng = np.random.default_rng(cfg.audit.seed)
+        sample = rng.choice(count, size=min(sample_size, count), replace=False) if count else np.zeros(0, dtype=np.int64)
+        enum = enumerate_to_parquet(space, out / "configurations.parquet", sample=sample)
+        t2 = time.perf_counter()
+        manifest = _manifest(cfg, db, db_sha, cases, n_keep, count)
+        _prepare_parts(cfg, manifest, fresh)
+        tables = _code_tables(space, db)
+        resumed_parts, resumed_configs = _finished_parts(cfg, cases, count)
+        if resumed_parts:
+            announce(f"resuming: {resumed_parts} finished batch(es) kept from an earlier run")
+            log.info("resuming: %d finished parts kept", resumed_parts)
+        solved = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs)
+        t3 = time.perf_counter()
+        nb = (count + cfg.batch_size - 1) // cfg.batch_size
+        parts = [_parts_dir(cfg) / case / f"part-{b:06d}.parquet" for case in cases for b in range(nb)]
+        missing = [p for p in parts if not p.exists()]
+        if missing:
+            raise SweepError(f"{len(missing)} batch result(s) missing after the run (first: {missing[0]}); run the same command again")
+        rows = merge_parts(parts, out / "frequencies.parquet", frequency_schema())
+        status = {}
+        for case in cases:
+            for cid, msg in _read_failed([p for p in parts if p.parent.name == case]).items():
+                status.setdefault(cid, []).append(f"{case}: {msg}")
+        status = {cid: "failed (" + "; ".join(v) + ")" for cid, v in status.items()}
+        if status:
+            log.warning("%d configuration(s) failed; see the status column of configurations.parquet", len(status))
+        enumerate_to_parquet(space, out / "configurations.parquet", status=status)
+        t4 = time.perf_counter()
+        summary = RunSummary(out_dir=out, configurations=count, cases=tuple(cases), failed=status, solved_now=solved, resumed=resumed_parts)
+        audit_rows, notes = _audit(cfg, db, space, cases, enum["sample"], enum["heaviest"], n_keep, sample_size)
+        for n in notes:
+            log.info("audit: %s", n)
+        t5 = time.perf_counter()
+        if audit_rows:
+            write_table(audit_table(audit_rows), out / "audit.parquet")
+            ef = np.array([abs(r["frequency_error_percent"]) for r in audit_rows])
+            em = np.array([abs(r["generalized_mass_error_percent"]) for r in audit_rows if r["generalized_mass_error_percent"] is not None])
+            summary.audit_worst_percent = float(ef.max())
+            summary.audit_worst_mass_percent = float(em.max()) if em.size else None
+            summary.audit_ok = summary.audit_worst_percent <= cfg.audit.tolerance_percent
+            if cfg.audit.mass_tolerance_percent is not None and summary.audit_worst_mass_percent is not None:
+                summary.audit_ok &= summary.audit_worst_mass_percent <= cfg.audit.mass_tolerance_percent
+        summary.timings = {
+            "total_s": time.perf_counter() - t0, "enumerate_s": t2 - t1, "solve_s": t3 - t2, "merge_s": t4 - t3, "audit_s": t5 - t4,
+        }
+        solve_rate = solved / (t3 - t2) if solved and t3 > t2 else None
+        info = {
+            "tool": "sweep", "tool_version": __version__, "config": str(cfg.path), "config_sha256": cfg.sha256,
+            "database": str(db.path), "database_sha256": db_sha, "database_recipe_sha256": db.meta.get("recipe_sha256"),
+            "cases": list(cases), "configurations": count, "raw_combinations": space.raw_count, "modes_per_case": n_keep,
+            "frequency_rows": rows, "failed_configurations": len(status), "jobs": jobs, "batch_size": cfg.batch_size,
+            "solved_this_run": solved, "resumed_batches": resumed_parts,
+            "timings_s": summary.timings,
+            "throughput_configurations_per_s": solve_rate,
+            "throughput_note": "configuration-cases solved per second of the solve phase, Parquet parts included",
+            "audit": {
+                "configurations": len({(r["config_id"], r["symmetry"]) for r in audit_rows}),
+                "worst_frequency_error_percent": summary.audit_worst_percent,
+                "worst_generalized_mass_error_percent": summary.audit_worst_mass_percent,
+                "tolerance_percent": cfg.audit.tolerance_percent, "passed": summary.audit_ok, "notes": notes,
+            },
+            "database_warnings": db.warnings,
+        }
+        tmp = out / ".run.json.tmp"
+        tmp.write_text(json.dumps(info, indent=1, default=float))
+        os.replace(tmp, out / "run.json")
+        log.info("done: %d rows, %d failed, audit worst %.4f %% (tolerance %.4f %%)", rows, len(status), summary.audit_worst_percent or 0.0, cfg.audit.tolerance_percent)
+        return summary
+    finally:
+        logger.removeHandler(handler)
+        handler.close()

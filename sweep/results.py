@@ -1,0 +1,245 @@
+"""Parquet tables of a sweep: schemas, units and atomic writers.
+
+This is the only module that touches pyarrow.  Every file is written under a
+temporary name in its folder and renamed into place when complete, so a
+reader (pandas.read_parquet) never sees a half-written table.  Units are in
+each field's metadata (``units``) and, for every column, in the schema
+metadata key ``sweep.units`` (JSON).  docs/results.md documents the tables.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from . import __version__
+
+__all__ = [
+    "FREQUENCY_UNITS",
+    "frequency_schema",
+    "frequency_table",
+    "configurations_schema",
+    "configurations_table",
+    "audit_table",
+    "write_table",
+    "StreamWriter",
+    "merge_parts",
+    "read_table",
+    "part_is_valid",
+]
+
+FREQUENCY_UNITS = {
+    "config_id": "-",
+    "symmetry": "-",
+    "mode": "1-based mode number, rigid-body modes first",
+    "frequency_hz": "Hz",
+    "generalized_mass": "kg (mode scaled to unit maximum displacement, Karpel Eq. 25)",
+    "label": "-",
+    "label_mac": "1 (mass-weighted MAC with the label's reference mode)",
+    "store_energy_fraction": "1 (share of the mode's kinetic energy in the stores)",
+    "station_max": "-",
+}
+
+
+def _schema(fields: list[tuple[str, pa.DataType, bool]], units: dict, kind: str) -> pa.Schema:
+    fs = [pa.field(n, t, nullable=nl, metadata={"units": units.get(n, "-")}) for n, t, nl in fields]
+    meta = {"sweep.units": json.dumps(units), "sweep.table": kind, "sweep.version": __version__}
+    return pa.schema(fs, metadata=meta)
+
+
+def frequency_schema() -> pa.Schema:
+    return _schema(
+        [
+            ("config_id", pa.string(), False),
+            ("symmetry", pa.dictionary(pa.int8(), pa.string()), False),
+            ("mode", pa.int16(), False),
+            ("frequency_hz", pa.float64(), False),
+            ("generalized_mass", pa.float64(), False),
+            ("label", pa.dictionary(pa.int32(), pa.string()), True),
+            ("label_mac", pa.float64(), True),
+            ("store_energy_fraction", pa.float64(), False),
+            ("station_max", pa.dictionary(pa.int8(), pa.string()), True),
+        ],
+        FREQUENCY_UNITS,
+        "frequencies",
+    )
+
+
+def _dict_array(values_idx: np.ndarray, dictionary: list[str], index_type, mask=None) -> pa.DictionaryArray:
+    idx = pa.array(values_idx, type=index_type, mask=mask)
+    return pa.DictionaryArray.from_arrays(idx, pa.array(dictionary, type=pa.string()))
+
+
+def frequency_table(
+    config_ids: list[str],
+    case: str,
+    frequency_hz: np.ndarray,
+    generalized_mass: np.ndarray,
+    label: np.ndarray,
+    label_mac: np.ndarray,
+    store_energy_fraction: np.ndarray,
+    station_max: np.ndarray,
+    label_names: list[str],
+    station_names: list[str],
+    keep: np.ndarray,
+) -> pa.Table:
+    """Long table of one batch: one row per (configuration, mode) where ``keep``
+    (B, m) is True.  ``label`` and ``station_max`` are indices (-1: none)."""
+    B, m = frequency_hz.shape
+    rows, cols = np.nonzero(keep)
+    n = rows.size
+    ids = pa.array(np.asarray(config_ids, dtype=object)[rows], type=pa.string())
+    lab = label[rows, cols]
+    sm = station_max[rows, cols]
+    arrays = [
+        ids,
+        _dict_array(np.zeros(n, dtype=np.int8), [case], pa.int8()),
+        pa.array((cols + 1).astype(np.int16)),
+        pa.array(frequency_hz[rows, cols]),
+        pa.array(generalized_mass[rows, cols]),
+        _dict_array(np.maximum(lab, 0).astype(np.int32), list(label_names), pa.int32(), mask=lab < 0),
+        pa.array(label_mac[rows, cols], mask=lab < 0),
+        pa.array(store_energy_fraction[rows, cols]),
+        _dict_array(np.maximum(sm, 0).astype(np.int8), list(station_names), pa.int8(), mask=sm < 0),
+    ]
+    return pa.Table.from_arrays(arrays, schema=frequency_schema())
+
+
+def configurations_schema(stations: list[str], with_status: bool = False) -> pa.Schema:
+    units = {"config_id": "-", "total_store_mass_kg": "kg", "store_count": "-", "status": "'ok' or the failure, per case"}
+    units.update({s: "catalogue store or 'empty'" for s in stations})
+    fields = [("config_id", pa.string(), False)] + [(s, pa.dictionary(pa.int16(), pa.string()), False) for s in stations]
+    fields += [("total_store_mass_kg", pa.float64(), False), ("store_count", pa.int16(), False)]
+    if with_status:
+        fields.append(("status", pa.string(), False))
+    return _schema(fields, units, "configurations")
+
+
+def configurations_table(stations, choices, batch: np.ndarray, ids, masses, counts, status=None) -> pa.Table:
+    """Rows of a batch of loadings: ``batch`` (b, S) indices into ``choices[s]``."""
+    arrays = [pa.array(list(ids), type=pa.string())]
+    for s, ch in enumerate(choices):
+        arrays.append(_dict_array(batch[:, s].astype(np.int16), list(ch), pa.int16()))
+    arrays += [pa.array(np.asarray(masses, dtype=float)), pa.array(np.asarray(counts).astype(np.int16))]
+    if status is not None:
+        arrays.append(pa.array(list(status), type=pa.string()))
+    return pa.Table.from_arrays(arrays, schema=configurations_schema(list(stations), status is not None))
+
+
+AUDIT_UNITS = {
+    "config_id": "-", "symmetry": "-", "mode": "1-based", "frequency_hz": "Hz (coupled)", "direct_frequency_hz": "Hz (direct full-size solution)",
+    "frequency_error_percent": "% (Karpel Eq. 24)", "generalized_mass": "kg, unit maximum displacement (coupled)",
+    "direct_generalized_mass": "kg, unit maximum displacement (direct)", "generalized_mass_error_percent": "% (Karpel Eq. 25; NaN for rigid-body modes)",
+    "mac": "1 (coupled vs direct shape on the output translations)", "reason": "why the configuration is in the sample",
+}
+
+
+def audit_table(rows: list[dict]) -> pa.Table:
+    fields = [
+        ("config_id", pa.string(), False), ("symmetry", pa.string(), False), ("mode", pa.int16(), False),
+        ("frequency_hz", pa.float64(), False), ("direct_frequency_hz", pa.float64(), False), ("frequency_error_percent", pa.float64(), False),
+        ("generalized_mass", pa.float64(), False), ("direct_generalized_mass", pa.float64(), False), ("generalized_mass_error_percent", pa.float64(), True),
+        ("mac", pa.float64(), False), ("reason", pa.string(), False),
+    ]
+    schema = _schema(fields, AUDIT_UNITS, "audit")
+    cols = {n: [r[n] for r in rows] for n, _, _ in fields}
+    return pa.Table.from_pydict(cols, schema=schema)
+
+
+def _tmp(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def write_table(table: pa.Table, path: str | Path) -> Path:
+    """Write one Parquet file atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp(path)
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+class StreamWriter:
+    """Append batches to one Parquet file; it appears under its real name only
+    on :meth:`close` (atomic).  Use as a context manager; on an exception the
+    partial file is removed."""
+
+    def __init__(self, path: str | Path, schema: pa.Schema):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = _tmp(self.path)
+        self.writer = pq.ParquetWriter(self.tmp, schema, compression="zstd")
+        self.rows = 0
+
+    def write(self, table: pa.Table) -> None:
+        if table.num_rows:
+            self.writer.write_table(table)
+            self.rows += table.num_rows
+
+    def close(self) -> Path:
+        self.writer.close()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        try:
+            self.writer.close()
+        finally:
+            self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
+def _unify(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """Cast a part's table to the common schema (dictionaries are per part)."""
+    return table.cast(schema) if not table.schema.equals(schema, check_metadata=False) else table
+
+
+def merge_parts(parts: Iterable[Path], out: str | Path, schema: pa.Schema) -> int:
+    """Concatenate part files, in the given order, into ``out`` (atomic).
+    Memory holds one part at a time."""
+    with StreamWriter(out, schema) as w:
+        for p in parts:
+            t = pq.read_table(p)
+            # dictionary columns: decode and re-encode against the common type
+            t = pa.Table.from_arrays([c.combine_chunks() for c in t.columns], schema=t.schema)
+            w.write(_unify(t, schema))
+        return w.rows
+
+
+def read_table(path: str | Path) -> pa.Table:
+    return pq.read_table(path)
+
+
+def part_is_valid(path: Path) -> bool:
+    """A part file is complete when its Parquet footer reads."""
+    try:
+        pq.ParquetFile(path).metadata
+        return True
+    except Exception:  # any damage means: recompute the batch
+        return False
+
+
+def units_of(path: str | Path) -> dict:
+    """Column -> units of a sweep Parquet file."""
+    md = pq.read_schema(path).metadata or {}
+    return json.loads(md.get(b"sweep.units", b"{}"))
