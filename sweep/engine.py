@@ -336,6 +336,8 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
     from .results import frequency_schema, merge_parts, audit_table, write_table
 
     t0 = time.perf_counter()
+    # every check of the input first: a bad config writes nothing
+    db, space, cases = prepare(cfg, announce)
     out = cfg.out_dir
     out.mkdir(parents=True, exist_ok=True)
     handler = logging.FileHandler(out / "run.log")
@@ -344,8 +346,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
     logger.addHandler(handler)
     logger.setLevel(logging.INFO)
     try:
-        log.info("sweep %s: config %s (sha256 %s)", __version__, cfg.path, cfg.sha256[:12])
-        db, space, cases = prepare(cfg, announce)
+        log.info("sweep %s: config %s (sha256 %s), database %s", __version__, cfg.path, cfg.sha256[:12], db.path)
         db_sha = _file_sha(db.path)
         count = space.count()
         n_keep = cfg.modes
