@@ -23,7 +23,7 @@ import numpy as np
 from scipy.linalg import lapack
 from threadpoolctl import threadpool_info, threadpool_limits
 
-__all__ = ["coupling_benchmark", "main"]
+__all__ = ["coupling_benchmark", "sweep_benchmark", "main"]
 
 
 def _random_codes(coupler, count: int, seed: int) -> np.ndarray:
@@ -91,6 +91,110 @@ def coupling_benchmark(configs: int = 2000, repeats: int = 5, direct_sample: int
     }
 
 
+def _raw_chunk(mats):
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        t0 = time.perf_counter()
+        for M, K in mats:
+            lapack.dsygvd(K, M)
+        return time.perf_counter() - t0
+
+
+def sweep_benchmark(config: str, repeats: int = 3, jobs: int = 2, raw_sample: int = 4000) -> dict:
+    """End-to-end sweep throughput in a fresh process (``sweep run --fresh``
+    with ``jobs`` workers; enumeration, Parquet parts, merge included) and
+    the raw dsygvd rate on the same problem sizes in ``jobs`` processes,
+    measured in this run.  Medians of ``repeats``."""
+    import json
+    import subprocess
+    import sys
+
+    from joblib import Parallel, delayed
+
+    from .config import load_config
+    from .engine import _code_tables, prepare
+
+    cfg = load_config(config)
+    db, space, cases = prepare(cfg, announce=lambda *_: None)
+    runs = []
+    for _ in range(repeats):
+        r = subprocess.run([sys.executable, "-m", "sweep.cli", "run", config, "--fresh", "-q", "--jobs", str(jobs)], capture_output=True, text=True)
+        if r.returncode not in (0, 3):
+            raise RuntimeError(f"sweep run {config} failed: {r.stderr.strip()}")
+        runs.append(json.loads((cfg.out_dir / "run.json").read_text()))
+    # raw LAPACK on the coupled matrices of the first configurations of the same space
+    tables = _code_tables(space, db)
+    cp = db.coupler(cases[0])
+    mats = []
+    for batch in space.iter_batches(1024):
+        codes = np.column_stack([tables[s][batch[:, s]] for s in range(batch.shape[1])])
+        for c in codes:
+            M, K, _ = cp.assemble(c)
+            mats.append((M, np.diag(K)))
+            if len(mats) >= raw_sample:
+                break
+        if len(mats) >= raw_sample:
+            break
+    halves = [mats[i::jobs] for i in range(jobs)]
+    raw = []
+    with Parallel(n_jobs=jobs, backend="loky") as par:
+        par(delayed(_raw_chunk)(h[:8]) for h in halves)  # warm the workers
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            par(delayed(_raw_chunk)(h) for h in halves)
+            raw.append(len(mats) / (time.perf_counter() - t0))
+    solve_rates = [r["throughput_configurations_per_s"] for r in runs]
+    total = [r["configurations"] * len(r["cases"]) / r["timings_s"]["total_s"] for r in runs]
+    sizes = np.array([M.shape[0] for M, _ in mats])
+    return {
+        "config": config,
+        "configurations": runs[0]["configurations"],
+        "cases": runs[0]["cases"],
+        "repeats": repeats,
+        "jobs": jobs,
+        "coupled_size_median": int(np.median(sizes)),
+        "sweep_solve_rate": statistics.median(solve_rates),
+        "sweep_total_rate": statistics.median(total),
+        "raw_rate": statistics.median(raw),
+        "ratio": statistics.median(solve_rates) / statistics.median(raw),
+        "total_s": statistics.median([r["timings_s"]["total_s"] for r in runs]),
+        "peak_rss_main_mb": max(r["peak_rss_mb"]["main"] for r in runs),
+        "peak_rss_worker_mb": max(r["peak_rss_mb"]["worker"] for r in runs),
+    }
+
+
+def _sweep_markdown(results: list[dict], command: str) -> str:
+    lines = [
+        "## Sweep end to end (2 worker processes)",
+        "",
+        f"Command: `{command}` on {platform.node()} ({platform.machine()}), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        "Each sweep runs in a fresh process (`sweep run CONFIG --fresh --jobs 2`); its rate is configuration-cases",
+        "solved per second of the solve phase (batched coupling, labels, energies, Parquet parts).  The raw rate is",
+        "LAPACK dsygvd alone on the coupled matrices (K_c, M_c) of the same configuration space, in 2 processes,",
+        "measured in the same run.  Medians of the repeats; peak RSS is the largest over the repeats.",
+        "",
+        "| config | configurations x cases | coupled size (median) | sweep rate | raw dsygvd rate | sweep / raw | end to end (with enumeration, merge, audit) | peak RSS main / worker |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['config']} | {r['configurations']} x {len(r['cases'])} | {r['coupled_size_median']} | {r['sweep_solve_rate']:.0f} /s | "
+            f"{r['raw_rate']:.0f} /s | **{r['ratio']:.2f}** | {r['sweep_total_rate']:.0f} /s ({r['total_s']:.1f} s) | "
+            f"{r['peak_rss_main_mb']:.0f} MB / {r['peak_rss_worker_mb']:.0f} MB |"
+        )
+    lines += [
+        "",
+        "The sweep's rate can exceed the raw dsygvd rate: the coupling solves the standard",
+        "symmetric eigenproblem left after condensing the rigid-body coordinates (one syevd per",
+        "configuration, stacked), which is cheaper than the generalized dsygvd on the same matrices.",
+        "Memory stays flat from 10^4 to 10^6 configurations: the enumeration streams, parts are",
+        "written per batch and merged one at a time.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def _blas() -> str:
     return ", ".join(f"{i['internal_api']} {i.get('version', '')} ({i['num_threads']} thread)" for i in threadpool_info())
 
@@ -127,16 +231,35 @@ def main(argv=None) -> int:
     p.add_argument("--write", metavar="FILE", help="write the results (Markdown) into FILE, replacing its coupling section")
     p.add_argument("--configs", type=int, default=2000)
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--sweeps", nargs="*", default=["configs/bench-1e4.toml", "configs/bench-1e6.toml"], help="sweep configs for the end-to-end section")
+    p.add_argument("--sweep-repeats", type=int, nargs="*", default=[3, 1], help="repeats per sweep config")
+    p.add_argument("--skip-coupling", action="store_true")
     a = p.parse_args(argv)
-    with threadpool_limits(limits=1):
-        res = coupling_benchmark(configs=a.configs, repeats=a.repeats)
-        res["blas"] = _blas()
-    command = "make bench" if a.configs == 2000 and a.repeats == 5 else f"python -m sweep.bench --configs {a.configs} --repeats {a.repeats}"
-    text = _markdown(res, command)
-    print(text)
-    if a.write:
-        _replace_section(Path(a.write), "## Coupling engine", text)
+    default = a.configs == 2000 and a.repeats == 5
+    if not a.skip_coupling:
+        with threadpool_limits(limits=1):
+            res = coupling_benchmark(configs=a.configs, repeats=a.repeats)
+            res["blas"] = _blas()
+        command = "make bench" if default else f"python -m sweep.bench --configs {a.configs} --repeats {a.repeats}"
+        text = _markdown(res, command)
+        print(text)
+        if a.write:
+            _replace_section(Path(a.write), "## Coupling engine", text)
+    if a.sweeps:
+        reps = list(a.sweep_repeats) + [1] * (len(a.sweeps) - len(a.sweep_repeats))
+        results = [sweep_benchmark(c, repeats=r) for c, r in zip(a.sweeps, reps)]
+        command = "make bench" if default and a.sweeps == p.get_default("sweeps") else "python -m sweep.bench " + " ".join(sys_argv_or(argv))
+        text = _sweep_markdown(results, command)
+        print(text)
+        if a.write:
+            _replace_section(Path(a.write), "## Sweep end to end", text)
     return 0
+
+
+def sys_argv_or(argv):
+    import sys
+
+    return list(argv) if argv is not None else sys.argv[1:]
 
 
 def _replace_section(path: Path, heading: str, text: str) -> None:

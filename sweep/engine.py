@@ -142,7 +142,7 @@ def _open_cached(db_path: str, db_sha: str, case: str):
 def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: list, n_keep: int, fmax: float | None, part: str) -> tuple:
     """Solve one (case, batch) and write its part file atomically.
 
-    Returns (part, configurations, failed, seconds)."""
+    Returns (part, configurations, failed, seconds, peak RSS of this process in MB)."""
     from threadpoolctl import threadpool_limits
 
     from .results import frequency_table, write_table
@@ -162,7 +162,13 @@ def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: l
     meta = dict(table.schema.metadata or {})
     meta[b"sweep.failed"] = json.dumps(failed).encode()
     write_table(table.replace_schema_metadata(meta), part)
-    return part, len(ids), len(failed), time.perf_counter() - t0
+    return part, len(ids), len(failed), time.perf_counter() - t0, _peak_rss_mb()
+
+
+def _peak_rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux reports kB
 
 
 # ------------------------------------------------------------------ run
@@ -229,11 +235,13 @@ def _worker_died(exc: BaseException) -> bool:
 
 def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progress, total, initial) -> int:
     """Run every unfinished (case, batch); a worker that dies is replaced and
-    its batch solved again.  Returns the configuration-cases solved now."""
+    its batch solved again.  Returns (configuration-cases solved now, peak
+    worker RSS in MB)."""
     from joblib import Parallel, delayed
     from tqdm import tqdm
 
     solved = 0
+    peak = {"worker_mb": 0.0}
     bar = tqdm(total=total, initial=initial, unit="config", desc="solving", file=sys.stderr, disable=not progress, mininterval=0.5, smoothing=0.1)
     try:
         for attempt in range(4):
@@ -241,15 +249,17 @@ def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progres
             try:
                 if jobs <= 1:
                     for args, n in pending:
-                        worker_solve(*args)
+                        r = worker_solve(*args)
                         solved += n
+                        peak["worker_mb"] = max(peak["worker_mb"], r[4])
                         bar.update(n)
                 else:
                     with Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered", pre_dispatch="2*n_jobs") as par:
-                        for _part, n, _nfail, _secs in par(delayed(worker_solve)(*args) for args, _ in pending):
+                        for _part, n, _nfail, _secs, rss in par(delayed(worker_solve)(*args) for args, _ in pending):
                             solved += n
+                            peak["worker_mb"] = max(peak["worker_mb"], rss)
                             bar.update(n)
-                return solved
+                return solved, peak["worker_mb"]
             except Exception as exc:
                 if not _worker_died(exc):
                     raise
@@ -366,7 +376,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
         if resumed_parts:
             announce(f"resuming: {resumed_parts} finished batch(es) kept from an earlier run")
             log.info("resuming: %d finished parts kept", resumed_parts)
-        solved = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs)
+        solved, worker_rss = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs)
         t3 = time.perf_counter()
         nb = (count + cfg.batch_size - 1) // cfg.batch_size
         parts = [_parts_dir(cfg) / case / f"part-{b:06d}.parquet" for case in cases for b in range(nb)]
@@ -417,6 +427,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
                 "tolerance_percent": cfg.audit.tolerance_percent, "passed": summary.audit_ok, "notes": notes,
             },
             "database_warnings": db.warnings,
+            "peak_rss_mb": {"main": _peak_rss_mb(), "worker": worker_rss},
         }
         tmp = out / ".run.json.tmp"
         tmp.write_text(json.dumps(info, indent=1, default=float))
