@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 # ------------------------------------------------------------ file readers
 def _read_csv(path: Path, columns: tuple, key: str) -> list[dict]:
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.DictReader(fh))
             header = fh and rows and list(rows[0].keys())
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
@@ -163,7 +163,12 @@ def _stations(recipe: Recipe, fe: FEModel | None, fighter) -> list[Station]:
                         raise InputError(f"names DOF ({g}, {c}), which is not in the aircraft model", file=str(recipe.path), key=f"{key}.interface")
                 xyz = np.array([fe.xyz(g) for g, _ in spec.interface])
                 if attach is None:
-                    attach = tuple(xyz.mean(axis=0))
+                    # the centre of the distinct interface grids (the lug midpoint of a
+                    # two-point interface), not a mean over DOFs
+                    grids = list(dict.fromkeys(g for g, _ in spec.interface))
+                    attach = tuple(np.mean([fe.xyz(g) for g in grids], axis=0))
+                    if spec.name in builtin and tuple(builtin[spec.name].interface) == tuple(spec.interface):
+                        attach = tuple(builtin[spec.name].attach)
                 if pts is None:
                     pts = tuple(map(tuple, xyz - np.asarray(attach)))
             elif fe is not None:
@@ -391,7 +396,8 @@ def _read_modes(recipe: Recipe, case_spec, stations: list[Station]) -> AircraftM
     if nr and not np.all(rigid[:nr]):
         raise InputError("rigid-body modes (below 0.1 Hz) must come first", file=src)
     out_rows = np.nonzero(dofs[:, 1] <= 3)[0]
-    labels = list(recipe.aircraft.labels) if recipe.aircraft.labels else [f"A{i + 1:02d}" for i in range(n)]
+    given = list(recipe.aircraft.labels or ())
+    labels = [given[i] if i < len(given) else f"A{i + 1:02d}" for i in range(n)]
     return AircraftModes(
         case=case_spec.name, omega=2 * np.pi * np.where(rigid, 0.0, freq), gen_mass=gm, n_rigid=nr,
         stations=tuple(s.name for s in stations), psi_interface=np.array(psiI).reshape(len(stations), 6, n),
@@ -418,7 +424,7 @@ def _output_dofs(recipe: Recipe, model: FEModel, fighter, case: str, stations) -
     return np.array([(g, c) for g, c in model.dofs if int(g) in keep and c <= 3])
 
 
-def _guidelines(recipe: Recipe, stations, stores, cases: dict) -> list[str]:
+def _guidelines(recipe: Recipe, stations, stores, cases: dict, clean_range: dict) -> list[str]:
     """The paper's guidelines (Sec. III.B, IV) as warnings."""
     warn = []
     for st in stations:
@@ -440,8 +446,8 @@ def _guidelines(recipe: Recipe, stations, stores, cases: dict) -> list[str]:
             warn.append(f"case '{name}': {ne_air} elastic aircraft modes for {ne_coupled} coupled elastic modes asked; Karpel recommends at least twice as many ({2 * ne_coupled})")
         f_range = recipe.coupled_range_hz
         if f_range is None:
-            k = min(recipe.coupled_modes, c.clean_frequency_hz.size) - 1
-            f_range = float(c.clean_frequency_hz[k]) if k >= 0 else 0.0
+            # the clean aircraft's coupled_modes-th frequency, from the full clean solution
+            f_range = clean_range.get(name, 0.0)
         top = float(m.frequency_hz[-1])
         if top < 2 * f_range:
             warn.append(f"case '{name}': aircraft modes reach {top:.1f} Hz, less than twice the coupled range of {f_range:.1f} Hz (Karpel recommends a factor of 2 or more)")
@@ -496,6 +502,7 @@ def build_content(recipe: Recipe) -> DatabaseContent:
                 unfit.append(f"station '{st.name}': no catalogue store fits it (kind '{st.kind}'); it gets no fictitious mass and can only stay empty")
             stations[i] = dataclasses.replace(st, fictitious_mass=mf)
     cases = {}
+    coupled_range: dict[str, float] = {}
     for cs in recipe.aircraft.cases:
         if fe is None:
             modes = _read_modes(recipe, cs, stations)
@@ -518,10 +525,12 @@ def build_content(recipe: Recipe) -> DatabaseContent:
             modes = aircraft_modes(
                 model, stations, {s.name: s.fictitious_mass for s in stations}, recipe.aircraft.modes, case=cs.name,
                 output_dofs=out, rigid_origin=recipe.aircraft.rigid_origin, geometric_rigid_modes=geometric,
-                keep_full=fighter is not None,
+                keep_full=fighter is not None, shift_hz=recipe.aircraft.shift_hz,
             )
         cp = Coupler(modes, stores)
         clean = cp.solve({})
+        k_range = min(recipe.coupled_modes, clean.omega.size) - 1
+        coupled_range[cs.name] = float(clean.frequency_hz[k_range])
         keep = clean.omega <= 0.5 * modes.omega.max()
         q = int(keep.sum())
         shapes = clean.X[: modes.n_modes, :q]
@@ -537,7 +546,7 @@ def build_content(recipe: Recipe) -> DatabaseContent:
             labels = [modes.labels[j] if j < modes.n_rigid else f"A{j + 1:02d}" for j in range(q)]
         modes = dataclasses.replace(modes, psi_full=None)
         cases[cs.name] = CaseContent(modes=modes, clean_frequency_hz=cf, clean_shapes=shapes, clean_labels=tuple(labels), fixed=fixed)
-    warnings = unfit + _guidelines(recipe, stations, stores, cases)
+    warnings = unfit + _guidelines(recipe, stations, stores, cases, coupled_range)
     rsha, src = _hashes(recipe)
     return DatabaseContent(
         name=recipe.name, recipe_text=recipe.text, recipe_sha256=rsha, sources=src, stations=tuple(stations),

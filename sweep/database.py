@@ -193,7 +193,8 @@ def _rebuild_hint(path: Path) -> str:
 
 @dataclass
 class Database:
-    """An opened database, read into memory (the FE matrices lazily)."""
+    """An opened database, read into memory at open (a few MB for the built-in
+    example; the FE matrices, when present, too)."""
 
     path: Path
     name: str
@@ -211,7 +212,9 @@ class Database:
         path = Path(path)
         hint = _rebuild_hint(path)
         if not path.exists():
-            raise DatabaseError(f"{path}: no such database; build it with `sweep build {path.with_suffix('.toml')}`")
+            recipe = path.with_suffix(".toml")
+            what = f"`sweep build {recipe}`" if recipe.exists() else "`sweep build RECIPE`"
+            raise DatabaseError(f"{path}: no such database; build it with {what}")
         try:
             h = h5py.File(path, "r")
         except OSError as exc:

@@ -132,6 +132,7 @@ def aircraft_modes(
     geometric_rigid_modes: bool = True,
     labels: list[str] | None = None,
     keep_full: bool = False,
+    shift_hz: float = 1.0,
 ) -> AircraftModes:
     """Lowest ``n_modes`` modes of the aircraft loaded by fictitious masses.
 
@@ -152,6 +153,7 @@ def aircraft_modes(
     output_dofs : (nO, 2) (grid, component) rows kept as Psi_out; default all
         translations of the model
     keep_full : keep Psi on every DOF in ``psi_full`` (for labelling; not stored)
+    shift_hz : the shift-invert shift is -(2 pi shift_hz)^2
     """
     check_structural_pair(model.K, model.M, f"aircraft model '{model.name}'", model.dofs)
     N = model.size
@@ -185,7 +187,7 @@ def aircraft_modes(
     massless = int(np.count_nonzero(np.abs(Mt).sum(axis=1).A1 == 0.0))
     if massless:
         log.info("%s (%s): %d massless DOFs; shift-invert handles them", model.name, case, massless)
-    w2, psi = sparse_lowest_modes(model.K, Mt, n_modes, f"aircraft model '{model.name}' ({case})")
+    w2, psi = sparse_lowest_modes(model.K, Mt, n_modes, f"aircraft model '{model.name}' ({case})", shift_hz=shift_hz)
     rigid = w2 < (2 * np.pi * RIGID_TOL_HZ) ** 2
     if np.any(w2 < -((2 * np.pi * RIGID_TOL_HZ) ** 2)):
         raise ModelError(f"aircraft model '{model.name}' ({case}): negative eigenvalue {w2.min():.4g} (K indefinite)")

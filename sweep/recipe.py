@@ -24,9 +24,9 @@ HALF_MODEL = ("symmetric", "antisymmetric")
 
 #: columns of a CSV store catalogue (one store per row); optional columns may be blank
 CSV_STORE_COLUMNS = {
-    "required": ("name", "kind", "mass_kg", "cg_x_m", "cg_y_m", "cg_z_m", "ixx_kgm2", "iyy_kgm2", "izz_kgm2"),
+    "required": ("name", "mass_kg", "cg_x_m", "cg_y_m", "cg_z_m", "ixx_kgm2", "iyy_kgm2", "izz_kgm2"),
     "optional": (
-        "family", "description", "ixy_kgm2", "ixz_kgm2", "iyz_kgm2",
+        "family", "kind", "description", "ixy_kgm2", "ixz_kgm2", "iyz_kgm2",
         "k_roll_Nm_per_rad", "k_pitch_Nm_per_rad", "k_yaw_Nm_per_rad", "pivot_x_m", "pivot_y_m", "pivot_z_m",
     ),
 }
@@ -404,7 +404,7 @@ def _csv_catalogue(t: Table, base: Path, sources: list) -> list[StoreSpec]:
     sources.append(path)
     f = str(path)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.DictReader(fh))
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"cannot be read as CSV ({exc})", file=f) from None
@@ -448,7 +448,7 @@ def _csv_catalogue(t: Table, base: Path, sources: list) -> list[StoreSpec]:
             p["pivot"] = [num("pivot_x_m", 0.0), num("pivot_y_m", 0.0), num("pivot_z_m", 0.0)]
         out.append(
             StoreSpec(
-                name=name, source="rigid", family=(row.get("family") or "").strip() or name, kind=(row.get("kind") or "").strip(),
+                name=name, source="rigid", family=(row.get("family") or "").strip() or name, kind=(row.get("kind") or "").strip() or None,
                 description=(row.get("description") or "").strip(), params=p, key=f"{path.name} {key}",
             )
         )
