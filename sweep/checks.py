@@ -92,13 +92,7 @@ def check_positive_semidefinite(A, what: str, dofs=None, rtol: float = 1e-9) -> 
         )
     if not sp.issparse(A):
         w, v = np.linalg.eigh(np.asarray(A))
-        if w[0] < -tol:
-            i = int(np.argmax(np.abs(v[:, 0])))
-            raise ModelError(
-                f"{what}: not positive semi-definite: eigenvalue {w[0]:.6g} "
-                f"(mode dominated by {_label(dofs, i)})"
-            )
-        return float(w[0])
+        return _lowest_eigenvalue(w[0], v[:, 0], tol, what, dofs)
     n = A.shape[0]
     shifted = (A + tol * sp.identity(n, format="csc")).tocsc()
     try:
@@ -118,13 +112,15 @@ def check_positive_semidefinite(A, what: str, dofs=None, rtol: float = 1e-9) -> 
         w, v = spla.eigsh(A.astype(float), k=1, which="SA", tol=1e-8, maxiter=20 * n)
     except spla.ArpackNoConvergence:
         w, v = np.array([-np.inf]), np.zeros((n, 1))
-    if w[0] < -tol:
-        i = int(np.argmax(np.abs(v[:, 0])))
-        raise ModelError(
-            f"{what}: not positive semi-definite: eigenvalue {w[0]:.6g} "
-            f"(mode dominated by {_label(dofs, i)})"
-        )
-    return float(w[0])
+    return _lowest_eigenvalue(w[0], v[:, 0], tol, what, dofs)
+
+
+def _lowest_eigenvalue(w0: float, v0: np.ndarray, tol: float, what: str, dofs) -> float:
+    """Raise for a negative lowest eigenvalue, naming the DOF that dominates its mode."""
+    if w0 < -tol:
+        i = int(np.argmax(np.abs(v0)))
+        raise ModelError(f"{what}: not positive semi-definite: eigenvalue {w0:.6g} (mode dominated by {_label(dofs, i)})")
+    return float(w0)
 
 
 def check_structural_pair(K, M, what: str, dofs=None) -> None:
