@@ -141,9 +141,11 @@ def sweep_benchmark(config: str, repeats: int = 3, jobs: int = 2, raw_sample: in
     with Parallel(n_jobs=jobs, backend="loky") as par:
         par(delayed(_raw_chunk)(h[:8]) for h in halves)  # warm the workers
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            par(delayed(_raw_chunk)(h) for h in halves)
-            raw.append(len(mats) / (time.perf_counter() - t0))
+            # each worker times its own LAPACK loop (shipping the matrices is not
+            # counted); the processes run on their own cores, so the 2-process
+            # rate is N over the slowest worker's loop
+            loops = par(delayed(_raw_chunk)(h) for h in halves)
+            raw.append(len(mats) / max(loops))
     solve_rates = [r["throughput_configurations_per_s"] for r in runs]
     total = [r["configurations"] * len(r["cases"]) / r["timings_s"]["total_s"] for r in runs]
     sizes = np.array([M.shape[0] for M, _ in mats])
@@ -172,7 +174,8 @@ def _sweep_markdown(results: list[dict], command: str) -> str:
         "Each sweep runs in a fresh process (`sweep run CONFIG --fresh --jobs 2`); its rate is configuration-cases",
         "solved per second of the solve phase (batched coupling, labels, energies, Parquet parts).  The raw rate is",
         "LAPACK dsygvd alone on the coupled matrices (K_c, M_c) of the same configuration space, in 2 processes,",
-        "measured in the same run.  Medians of the repeats; peak RSS is the largest over the repeats.",
+        "each timing only its own dsygvd loop (nothing else counted), measured in the same run.  Medians of the",
+        "repeats; peak RSS (main process / largest worker) is the largest over the repeats.",
         "",
         "| config | configurations x cases | coupled size (median) | sweep rate | raw dsygvd rate | sweep / raw | end to end (with enumeration, merge, audit) | peak RSS main / worker |",
         "|---|---|---|---|---|---|---|---|",
