@@ -94,7 +94,10 @@ class BatchModes:
     generalized_mass : (B, m) kg, with each mode scaled to unit maximum
         displacement over the output translations (the paper's Eq. 25 basis)
     label : (B, m) index into ``Coupler.reference_labels`` (-1: none)
-    label_mac : (B, m) mass-weighted MAC with that reference mode
+    label_mac : (B, m) mass-weighted MAC with that reference mode: for a clean
+        aircraft mode, of the aircraft part xi_A weighted with the clean
+        aircraft's mass M0; for a store clamped mode, of the whole mode weighted
+        with M_c
     store_energy_fraction : (B, m) share of the mode's kinetic energy in the stores
     station_max : (B, m) index of the station whose store holds most of it (-1: no store)
     ok : (B,) False where the configuration failed; message says why
@@ -249,6 +252,8 @@ class Coupler:
                 labels += [f"{st} {s.name} {ml}" for ml in s.mode_labels]
         self.reference_labels = tuple(labels)
         self.n_clean_refs = clean_modes.shape[1]
+        self._M0_clean = self.M0 @ clean_modes
+        self._clean_norm = np.einsum("iq,iq->q", clean_modes, self._M0_clean)
 
     # ------------------------------------------------------------- inputs
     def encode(self, loading: dict) -> np.ndarray:
@@ -500,10 +505,13 @@ class Coupler:
         xa = X[:, :n, :]
         po = self.modes.psi_output
         umax = np.abs(po @ xa).max(axis=1) if po.size else np.zeros((G, m))  # Eq. 9 on output rows
-        W = M @ X  # M_c X for the mass-weighted MAC
-        num = (self.clean_modes.T @ W[:, :n, :]) ** 2  # (G, q, m)
-        den = np.sum((M[:, :n, :n] @ self.clean_modes) * self.clean_modes, axis=1)  # (G, q)
-        refs = [num / den[:, :, None]]
+        W = M @ X  # M_c X, for the store-mode references
+        # clean-mode references: MAC of the aircraft part xi_A with each clean
+        # shape, weighted with the clean aircraft's own mass M0 (no fictitious and
+        # no store masses, so heavy stores at the interfaces do not dominate it)
+        num = (self._M0_clean.T @ xa) ** 2  # (G, q, m)
+        air = np.sum(xa * (self.M0 @ xa), axis=1)  # (G, m): x_A^T M0 x_A
+        refs = [num / (self._clean_norm[None, :, None] * np.maximum(air, 1e-300)[:, None, :])]
         ref_index = [np.broadcast_to(np.arange(self.n_clean_refs), (G, self.n_clean_refs))]
         energy = np.zeros((G, self.S, m))
         PsiI = self.modes.psi_interface

@@ -1,5 +1,462 @@
-"""Placeholder until the report issue: writes nothing yet."""
+"""The clearance report: reports/NAME/report.html, one self-contained page.
+
+:func:`write_report` reads the tables of a finished ``sweep run`` (run.json,
+frequencies.parquet, configurations.parquet, audit.parquet when the run had
+an audit) and the database's clean modes, and writes one HTML file with its
+figures (PNG, base64) and CSS inline and no script.  It also judges the
+config's ``[[checks]]`` and writes every violation to violations.parquet.
+The frequency table is read one case at a time (five columns, the
+configuration IDs dictionary-encoded) and everything on the page is an
+aggregate or a seeded sample, so 10^6 loadings stay in reach.
+docs/report.md explains how to read each section.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import os
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .errors import InputError
+
+__all__ = ["write_report", "evaluate_checks", "store_mode_names", "key_modes"]
+
+SEED = 20240601   # the samples drawn for the figures
+SCATTER = 3000    # loadings per case in the frequency-mass figure
+STRIP = 250       # points per mode in the spread figure
+SHOWN = 40        # violation rows per check on the page
+TOP = 10          # audit rows per table
+UNITS = {"ratio_band": "1", "separation": "%", "min_frequency": "Hz"}
+VIOLATION_COLUMNS = ["check", "type", "symmetry", "config_id", "label", "reference_label", "frequency_hz",
+                     "reference_frequency_hz", "value", "limit", "margin", "unit"]
+_E = html.escape
 
 
-def write_report(cfg):
-    raise NotImplementedError
+# ------------------------------------------------------------------ inputs
+def _need(path: Path, cfg) -> Path:
+    if not path.exists():
+        raise InputError(f"not found: run `sweep run {cfg.path}` first", file=str(path))
+    return path
+
+
+def _read_case(path: Path, case: str) -> pd.DataFrame:
+    """Labelled rows of one case: config_id (categorical), mode, label, frequency_hz, label_mac."""
+    f = pd.read_parquet(path, columns=["config_id", "mode", "label", "frequency_hz", "label_mac"],
+                        filters=[("symmetry", "==", case)], read_dictionary=["config_id"])
+    return f[f["label"].notna()].reset_index(drop=True)
+
+
+def _open_database(cfg, info: dict):
+    from .database import Database
+    from .recipe import load_recipe
+
+    p = Path(info.get("database", ""))
+    if not p.is_file():
+        p = load_recipe(cfg.database).database_path
+    return Database.open(p)
+
+
+def store_mode_names(labels, stations, stores) -> dict:
+    """Label -> the store's own mode name ("pitch", "yaw", "roll 1") for the
+    labels a coupled store mode carries, ``"<station> <store> <mode>"``."""
+    out = {}
+    for lab in labels:
+        for st in stations:
+            if lab.startswith(st + " "):
+                rest = lab[len(st) + 1:]
+                names = [s for s in stores if rest.startswith(s + " ")]
+                if names:
+                    out[lab] = rest[len(max(names, key=len)) + 1:]
+    return out
+
+
+def key_modes(clean: pd.DataFrame, checks, case: str, n: int = 3) -> list:
+    """The modes followed in the mass and station figures: those the checks
+    name, then the lowest elastic ones, at least ``n`` (at most n + 2)."""
+    elastic = clean.loc[~clean["rigid"], "label"].tolist()
+    named = []
+    for c in checks:
+        if c.symmetry is None or case in c.symmetry:
+            named += [c.params[k] for k in ("numerator", "denominator", "reference", "label") if k in c.params]
+    keys = [lab for lab in dict.fromkeys(named) if lab in elastic][: n + 2]
+    keys += [lab for lab in elastic if lab not in keys][: max(0, n - len(keys))]
+    return sorted(keys, key=elastic.index)
+
+
+# ------------------------------------------------------------------ checks
+def evaluate_checks(checks, case: str, long: pd.DataFrame, store_modes: dict) -> tuple[pd.DataFrame, list]:
+    """Judge the checks that apply to ``case`` on its labelled rows ``long``
+    (config_id, label, frequency_hz).  Returns the violations (columns
+    VIOLATION_COLUMNS, worst first) and per check a dict of counts (judged,
+    violations, loadings, worst margin).  A configuration lacking a label
+    the check needs is not judged; ``store_modes`` is store_mode_names()."""
+    ids = long["config_id"].astype("category")
+    key, names = ids.cat.codes.to_numpy(), ids.cat.categories
+    label = long["label"].astype(str) if not isinstance(long["label"].dtype, pd.CategoricalDtype) else long["label"]
+    hz = long["frequency_hz"].to_numpy()
+
+    def freq(lab) -> pd.Series:
+        m = (label == lab).to_numpy()
+        return pd.Series(hz[m], index=key[m])
+
+    rows, stats = [], []
+    for c in checks:
+        if c.symmetry is not None and case not in c.symmetry:
+            continue
+        p = c.params
+        if c.type == "ratio_band":
+            j = pd.concat([freq(p["numerator"]).rename("f"), freq(p["denominator"]).rename("fr")], axis=1, join="inner")
+            j["label"], j["reference_label"] = p["numerator"], p["denominator"]
+            j["value"] = j["f"] / j["fr"]
+            j["limit"] = np.where(j["value"] < p["min"], p["min"], p["max"])
+            j["margin"] = np.minimum(j["value"] - p["min"], p["max"] - j["value"])
+            judged = len(j)
+        elif c.type == "separation":
+            ref = freq(p["reference"]).rename("fr")
+            m = label.isin([lab for lab, name in store_modes.items() if p["modes"] in name]).to_numpy()
+            j = pd.DataFrame({"label": np.asarray(label[m], dtype=object), "f": hz[m]}, index=key[m]).join(ref, how="inner")
+            j["reference_label"] = p["reference"]
+            j["value"] = (j["f"] - j["fr"]).abs() / j["fr"] * 100.0
+            j["limit"] = p["min_percent"]
+            j["margin"] = j["value"] - p["min_percent"]
+            judged = len(ref)
+        else:
+            j = freq(p["label"]).rename("f").to_frame()
+            j["label"], j["reference_label"], j["fr"] = p["label"], None, np.nan
+            j["value"] = j["f"]
+            j["limit"] = p["min_hz"]
+            j["margin"] = j["f"] - p["min_hz"]
+            judged = len(j)
+        v = j[j["margin"] < 0]
+        v = v.assign(config_id=np.asarray(names[v.index.to_numpy()], dtype=object), check=c.name, type=c.type, symmetry=case, unit=UNITS[c.type])
+        v = v.rename(columns={"f": "frequency_hz", "fr": "reference_frequency_hz"})[VIOLATION_COLUMNS]
+        rows.append(v.sort_values(["margin", "config_id"], kind="stable").reset_index(drop=True))
+        stats.append({"check": c.name, "symmetry": case, "judged": judged, "violations": len(v),
+                      "loadings": v["config_id"].nunique(), "worst": float(v["margin"].min()) if len(v) else None})
+    out = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=VIOLATION_COLUMNS)
+    return out, stats
+
+
+# ------------------------------------------------------------------ figures
+def _figure(draw, width, height, name, saved: dict) -> str:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    draw(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=96)
+    saved[name] = buf.getvalue()
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _img(b64: str, alt: str, caption: str) -> str:
+    return (f'<figure><img src="data:image/png;base64,{b64}" alt="{_E(alt)}">'
+            f"<figcaption>{_E(caption)}</figcaption></figure>")
+
+
+def _draw_spread(data: dict, clean_hz: pd.Series, labels: list, case: str, rng):
+    def draw(fig):
+        ax = fig.subplots()
+        pos = np.arange(len(labels))[::-1]
+        ax.boxplot([data[lab] for lab in labels], positions=pos, orientation="horizontal", whis=(0, 100), widths=0.6, showfliers=False,
+                   medianprops={"color": "#c0392b"}, boxprops={"color": "#2c3e50"})
+        for y, lab in zip(pos, labels):
+            d = data[lab]
+            pick = d if len(d) <= STRIP else rng.choice(d, STRIP, replace=False)
+            ax.scatter(pick, y + rng.uniform(-0.22, 0.22, len(pick)), s=3, color="#34495e", alpha=0.3, lw=0)
+        ax.scatter(clean_hz[labels].to_numpy(), pos, marker="D", s=22, color="#e67e22", zorder=3, label="clean aircraft")
+        ax.set_yticks(pos, labels, fontsize=8)
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_title(f"{case}: frequency of each aircraft mode over the loadings (box: quartiles, red: median, whiskers: min to max)", fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    return draw
+
+
+def _draw_mass(wide: pd.DataFrame, mass: np.ndarray, clean_hz: pd.Series, keys: list, case: str):
+    def draw(fig):
+        ax = fig.subplots()
+        for i, lab in enumerate(keys):
+            ok = wide[lab].notna().to_numpy()
+            ax.scatter(mass[ok], wide[lab].to_numpy()[ok], s=5, alpha=0.45, lw=0, color=f"C{i}", label=lab)
+            ax.scatter([0.0], [clean_hz[lab]], marker="D", s=30, color=f"C{i}", edgecolor="k", zorder=3)
+        ax.set_xlabel("total store mass [kg]")
+        ax.set_ylabel("frequency [Hz]")
+        ax.set_title(f"{case}: key modes against total store mass ({len(wide)} loadings; diamonds: clean aircraft)", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, markerscale=3)
+    return draw
+
+
+# ------------------------------------------------------------------ HTML
+def _table(headers, rows, cls="") -> str:
+    def cell(v):
+        text = v if isinstance(v, _Raw) else _E(str(v))
+        return f'<td class="num">{text}</td>' if isinstance(v, (int, float, np.number)) or _isnum(v) else f"<td>{text}</td>"
+    head = "".join(f"<th>{_E(str(h))}</th>" for h in headers)
+    body = "".join("<tr>" + "".join(cell(v) for v in r) + "</tr>" for r in rows)
+    attr = f' class="{cls}"' if cls else ""
+    return f"<table{attr}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+class _Raw(str):
+    """A cell already in HTML."""
+
+
+_NUM = re.compile(r"^[-+]?[\d.]+( [A-Za-z%]+)?( \([^)]*\))?$")
+
+
+def _isnum(v) -> bool:
+    return bool(_NUM.match(str(v)))
+
+
+def _f(x, fmt=".2f", none="-") -> str:
+    return none if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, fmt)
+
+
+CSS = """
+body{font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;color:#1d2a35;max-width:1180px;margin:0 auto;padding:1.2em 2em 4em}
+h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:2px solid #2c3e50;padding-bottom:.2em;margin-top:2.2em}h3{margin-top:1.6em}
+nav{background:#f3f6f9;padding:.6em 1em;border-radius:6px}nav a{margin-right:1.2em}
+table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.86em}th,td{padding:.25em .6em;border-bottom:1px solid #dde3e8;vertical-align:top;text-align:left}
+th{background:#2c3e50;color:#fff;font-weight:600}tbody tr:nth-child(even){background:#f6f8fa}td.num{text-align:right;font-variant-numeric:tabular-nums}
+.side{display:flex;gap:2em;flex-wrap:wrap}.load{font-size:.82em;color:#445}code{font-size:.92em}
+.bad{color:#b03a2e;font-weight:600}.good{color:#1e8449;font-weight:600}.note{background:#fff6e0;border-left:4px solid #e6a400;padding:.5em 1em}
+figure{margin:1em 0}figure img{max-width:100%;border:1px solid #dde3e8}figcaption{font-size:.85em;color:#556}
+"""
+
+
+class _Page:
+    """What the sections share: the loadings table and the figures."""
+
+    def __init__(self, conf: pd.DataFrame, stations: list, figures: dict):
+        self.conf, self.stations, self.saved = conf, stations, figures
+        self.rng = np.random.default_rng(SEED)
+
+    def loading(self, cid) -> str:
+        if cid not in self.conf.index:
+            return "(not in configurations.parquet)"
+        r = self.conf.loc[cid]
+        text = ", ".join(f"{s} {r[s]}" for s in self.stations if r[s] != "empty") or "clean"
+        return f"{text} ({r['total_store_mass_kg']:.0f} kg)"
+
+    def where(self, cid) -> _Raw:
+        return _Raw(f'<code>{_E(str(cid))}</code><br><span class="load">{_E(self.loading(cid))}</span>')
+
+
+def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, sec: dict) -> None:
+    """The clean, spread, mass and station sections of one case."""
+    conf, stations = page.conf, page.stations
+    solved = long["config_id"].nunique()
+    sec["clean"].append(f"<div><h3>{_E(case)}</h3>" + _table(["mode", "label", "frequency [Hz]"], [
+        (m, lab, "rigid body" if r else _f(f)) for m, lab, f, r in clean.itertuples(index=False)]) + "</div>")
+    elastic_all = clean.loc[~clean["rigid"], "label"].tolist()
+    present = set(long["label"].unique())
+    elastic = [lab for lab in elastic_all if lab in present]
+    if not elastic:
+        msg = f'<h3>{_E(case)}</h3><p class="note">No elastic aircraft mode was tracked in any loading of this case.</p>'
+        for k in ("spread", "mass", "station"):
+            sec[k].append(msg)
+        return
+    g = long.groupby("label", observed=True)
+    st = g["frequency_hz"].agg(["count", "min", "median", "max"]).join(g["label_mac"].median().rename("mac"))
+    ext = {k: long.loc[getattr(g["frequency_hz"], k)(), ["label", "config_id"]].set_index("label")["config_id"] for k in ("idxmin", "idxmax")}
+    cf = clean.set_index("label")["frequency_hz"]
+    rows = [(lab, _f(cf[lab]), f"{st.at[lab, 'count']} of {solved}", _f(st.at[lab, "mac"], ".2f"), _f(st.at[lab, "min"]), _f(st.at[lab, "median"]),
+             _f(st.at[lab, "max"]), _f(100 * (st.at[lab, "min"] / cf[lab] - 1), "+.1f"), _f(100 * (st.at[lab, "max"] / cf[lab] - 1), "+.1f"),
+             page.where(ext["idxmin"][lab]), page.where(ext["idxmax"][lab])) for lab in elastic]
+    data = {lab: d.to_numpy() for lab, d in g["frequency_hz"] if lab in cf.index}
+    b64 = _figure(_draw_spread(data, cf, elastic, case, page.rng), 10.5, 1.2 + 0.3 * len(elastic), f"frequency-spread-{case}", page.saved)
+    sec["spread"].append(
+        f"<h3>{_E(case)}</h3>" + _img(b64, f"frequency spread, {case}", f"{case}: one row per aircraft mode (clean label, tracked by mass-weighted MAC); "
+                                      f"grey dots: up to {STRIP} loadings drawn at random (seed {SEED}); orange diamond: the clean aircraft.")
+        + _table(["mode", "clean [Hz]", "tracked in (loadings)", "median label MAC", "min [Hz]", "median [Hz]", "max [Hz]", "min vs clean [%]", "max vs clean [%]",
+                  "lowest at", "highest at"], rows, "wide"))
+
+    keys = key_modes(clean, cfg.checks, case)
+    sub = long[long["label"].isin(keys)]
+    wide = pd.DataFrame({"config_id": sub["config_id"].astype(str), "label": sub["label"].astype(str), "f": sub["frequency_hz"]})
+    wide = wide.pivot(index="config_id", columns="label", values="f").reindex(columns=keys)
+    pick = wide if len(wide) <= SCATTER else wide.iloc[np.sort(page.rng.choice(len(wide), SCATTER, replace=False))]
+    b64 = _figure(_draw_mass(pick, conf.loc[pick.index, "total_store_mass_kg"].to_numpy(), cf, keys, case), 9, 4.8, f"frequency-mass-{case}", page.saved)
+    sec["mass"].append(_img(b64, f"frequency against store mass, {case}", f"{case}: {len(pick)} of {len(wide)} loadings (seeded sample); diamonds at 0 kg: the clean aircraft."))
+    joined = wide.join(conf[stations])
+    out = []
+    for s in stations:
+        grp = joined.groupby(s, observed=True)
+        med, n = grp[keys].median(), grp.size()
+        base = med.loc["empty"] if "empty" in med.index else None
+        for store in med.index:
+            cells = [_f(med.at[store, k]) + ("" if base is None or store == "empty" else f" ({_f(100 * (med.at[store, k] / base[k] - 1), '+.1f')} %)") for k in keys]
+            out.append([s, store, int(n[store])] + cells)
+    sec["station"].append(f"<h3>{_E(case)}</h3>" + _table(["station", "store", "loadings"] + [f"{k}: median [Hz] (vs station empty)" for k in keys], out))
+
+
+def _criterion(c) -> str:
+    p = c.params
+    if c.type == "ratio_band":
+        r = f"f({p['numerator']}) / f({p['denominator']})"
+        return f"{r} ≥ {p['min']}" if np.isinf(p["max"]) else f"{p['min']} ≤ {r} ≤ {p['max']}"
+    if c.type == "separation":
+        return f"every store mode named '…{p['modes']}…' at least {p['min_percent']} % away from {p['reference']}"
+    return f"f({p['label']}) ≥ {p['min_hz']} Hz"
+
+
+def _checks_html(page: _Page, cfg, allv: pd.DataFrame, stats: list, path: Path) -> str:
+    unit = {"ratio_band": "", "separation": " %", "min_frequency": " Hz"}
+    rows = []
+    for c in cfg.checks:
+        mine = [x for x in stats if x["check"] == c.name]
+        for s in mine:
+            ok = not s["violations"]
+            verdict = _Raw(f'<span class="{"good" if ok else "bad"}">{"met" if ok else "VIOLATED"}</span>' if s["judged"] else
+                           '<span class="bad">not judged: mode never tracked (check the label)</span>')
+            nj = f"{s['not_judged']} (label absent)" + (f" + {s['failed']} failed" if s["failed"] else "")
+            rows.append([c.name, _criterion(c), s["symmetry"], s["judged"], nj, s["violations"], s["loadings"],
+                         "-" if s["worst"] is None else _f(s["worst"], ".3f") + unit[c.type], verdict])
+        if not mine:
+            rows.append([c.name, _criterion(c), ", ".join(c.symmetry or ()), 0, "case not in this run", 0, 0, "-", "-"])
+    html_ = (f"<p>{len(allv)} violation(s) in all, every one in <code>{_E(str(path))}</code>. A loading in which a check's mode was not "
+             f"tracked is not judged; the margin is negative by as much as the limit is missed.</p>"
+             + _table(["check", "criterion", "case", "judged (loadings)", "not judged", "violations", "loadings violating", "worst margin", "verdict"], rows))
+    for c in cfg.checks:
+        v = allv[allv["check"] == c.name]
+        if not len(v):
+            continue
+        u = {"ratio_band": "ratio", "separation": "%", "min_frequency": "Hz"}[c.type]
+        shown = v.sort_values(["margin", "symmetry", "config_id"], kind="stable").head(SHOWN)
+        r = [(x.symmetry, page.where(x.config_id), x.label, _f(x.frequency_hz), x.reference_label if isinstance(x.reference_label, str) else "-",
+              _f(x.reference_frequency_hz), _f(x.value, ".3f"), _f(x.limit, ".3f"), _f(x.margin, ".3f")) for x in shown.itertuples()]
+        html_ += (f"<h3>{_E(c.name)}: {len(v)} violation(s), the {len(shown)} worst shown</h3>"
+                  + _table(["case", "loading", "mode", "f [Hz]", "reference", "f ref [Hz]", f"value [{u}]", f"limit [{u}]", f"margin [{u}]"], r, "wide"))
+    return html_
+
+
+def _audit_html(page: _Page, a: pd.DataFrame | None, info: dict) -> str:
+    if a is None:
+        return '<p class="note">No audit in this run (audit.sample = 0, or no FE matrices in the database).</p>'
+    au = info.get("audit", {})
+    ok = au.get("passed")
+    text = (f"<p>{au.get('configurations', '?')} configuration-cases were solved directly (full-size eigensolution) and compared mode by mode. "
+            f"Largest |frequency error| {_f(au.get('worst_frequency_error_percent'), '.4f')} % against the tolerance {au.get('tolerance_percent')} %: "
+            f'<span class="{"good" if ok else "bad"}">{"passed" if ok else "FAILED"}</span>; largest |generalized-mass error| '
+            f"{_f(au.get('worst_generalized_mass_error_percent'), '.3f')} %.</p>")
+    cols = ["case", "loading", "reason", "mode", "label", "coupled [Hz]", "direct [Hz]", "freq. error [%]", "gen. mass [kg]", "direct gen. mass [kg]", "gen. mass error [%]", "MAC"]
+
+    def rows(d):
+        return [(r.symmetry, page.where(r.config_id), r.reason, r.mode, r.label if isinstance(r.label, str) else "-", _f(r.frequency_hz, ".3f"),
+                 _f(r.direct_frequency_hz, ".3f"), _f(r.frequency_error_percent, "+.4f"), _f(r.generalized_mass, ".2f"), _f(r.direct_generalized_mass, ".2f"),
+                 _f(r.generalized_mass_error_percent, "+.3f"), _f(r.mac, ".4f")) for r in d.itertuples()]
+    wf = a.loc[a["frequency_error_percent"].abs().sort_values(ascending=False, kind="stable").index[:TOP]]
+    m = a.dropna(subset=["generalized_mass_error_percent"])
+    wm = m.loc[m["generalized_mass_error_percent"].abs().sort_values(ascending=False, kind="stable").index[:TOP]]
+    return (text + f"<h3>Largest frequency errors (Karpel Eq. 24)</h3>{_table(cols, rows(wf), 'wide')}"
+            f"<h3>Largest generalized-mass errors (Eq. 25; rigid-body modes have none)</h3>{_table(cols, rows(wm), 'wide')}")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_report(cfg, *, figures: str | Path | None = None) -> Path:
+    """Write reports/NAME/report.html (atomic) and violations.parquet for the
+    finished run of ``cfg``; returns the page's path.  ``figures``: a folder
+    to save the figures to as PNG files as well.  InputError (one line) when
+    a table of the run is missing."""
+    from .results import write_violations
+
+    t0 = time.perf_counter()
+    out = cfg.out_dir
+    info = json.loads(_need(out / "run.json", cfg).read_text())
+    fpath = _need(out / "frequencies.parquet", cfg)
+    conf = pd.read_parquet(_need(out / "configurations.parquet", cfg)).set_index("config_id")
+    stations = [c for c in conf.columns if c not in ("total_store_mass_kg", "store_count", "status")]
+    apath = out / "audit.parquet"
+    audit = pd.read_parquet(apath) if apath.exists() else None
+    db = _open_database(cfg, info)
+    stores = [s.name for s in db.stores]
+    cases = list(info.get("cases") or db.case_names)
+    page = _Page(conf, stations, {})
+    sec = {k: [] for k in ("clean", "spread", "mass", "station")}
+    violations, stats, audit_labels = [], [], []
+    for case in cases:
+        fc, _, cl = db.clean(case)
+        clean = pd.DataFrame({"mode": np.arange(1, len(fc) + 1), "label": list(cl), "frequency_hz": fc})
+        clean["rigid"] = clean["label"].str.startswith("rigid") | (clean["frequency_hz"] < 1e-2)
+        long = _read_case(fpath, case)
+        _case(page, cfg, case, clean, long, sec)
+        v, s = evaluate_checks(cfg.checks, case, long, store_mode_names(long["label"].cat.categories, stations, stores))
+        solved = long["config_id"].nunique()
+        for x in s:
+            x.update(not_judged=solved - x["judged"], failed=len(conf) - solved)
+        violations.append(v)
+        stats += s
+        if audit is not None:
+            a = long[long["config_id"].isin(set(audit["config_id"]))]
+            audit_labels.append(pd.DataFrame({"config_id": a["config_id"].astype(str), "symmetry": case, "mode": a["mode"], "label": a["label"].astype(str)}))
+        del long
+    allv = pd.concat(violations, ignore_index=True) if violations else pd.DataFrame(columns=VIOLATION_COLUMNS)
+    vpath = write_violations(allv, out / "violations.parquet")
+    if audit is not None:
+        audit = audit.merge(pd.concat(audit_labels), on=["config_id", "symmetry", "mode"], how="left") if audit_labels else audit.assign(label=None)
+    warn = db.warnings or info.get("database_warnings") or []
+    tm, thr = info.get("timings_s", {}), info.get("throughput_configurations_per_s")
+    run_rows = [
+        ("config", f"{cfg.path} (sha256 {info.get('config_sha256', '')[:12]})"),
+        ("database", f"{db.path} (sha256 {info.get('database_sha256', '')[:12]})"),
+        ("cases", ", ".join(cases)),
+        ("configurations", f"{info.get('configurations')} (of {info.get('raw_combinations')} raw combinations admitted by the rules)"),
+        ("modes per case", f"{info.get('modes_per_case')} (rigid-body modes included)"),
+        ("failed configurations", info.get("failed_configurations")),
+        ("run time", f"{_f(tm.get('total_s'), '.1f')} s (solve {_f(tm.get('solve_s'), '.1f')} s, audit {_f(tm.get('audit_s'), '.1f')} s) on {info.get('jobs')} worker(s)"),
+        ("throughput", f"{_f(thr, '.0f')} configuration-cases/s (solve phase)"),
+        ("tool", f"sweep {info.get('tool_version')}"),
+    ]
+    stale = "" if info.get("config_sha256") == cfg.sha256 else (
+        f'<p class="note">The config has changed since this run (sha256 {cfg.sha256[:12]} now, {_E(str(info.get("config_sha256", "?"))[:12])} in run.json): '
+        f"the checks are the current config's, the loadings the run's. Run <code>sweep run {_E(str(cfg.path))}</code> again to bring them together.</p>")
+    parts = [
+        ("run", "What was run", stale + _table(["item", "value"], run_rows)),
+        ("clean", "Clean aircraft modes", '<div class="side">' + "".join(sec["clean"]) + "</div>"),
+        ("spread", "Mode frequencies across the loadings", "<p>Every elastic mode of the clean aircraft that the tracking found in at least one loading: "
+         "its frequency over those loadings, the median MAC of the label (low: the tracking is unsure), and the loadings at the two extremes.</p>" + "".join(sec["spread"])),
+        ("mass", "Frequency against total store mass", "".join(sec["mass"])),
+        ("station", "Store effects per station", "<p>Median frequency of the key modes over the loadings that carry the store on that station "
+         "(every other station as enumerated), and its change from the median with that station empty.</p>" + "".join(sec["station"])),
+        ("checks", "Frequency-placement checks", _checks_html(page, cfg, allv, stats, vpath)),
+        ("audit", "Audit against the direct solution", _audit_html(page, audit, info)),
+        ("warnings", "Database guideline warnings", "<ul>" + "".join(f"<li>{_E(w)}</li>" for w in warn) + "</ul>" if warn
+         else "<p>None: the database met the guidelines its build checks.</p>"),
+    ]
+    nav = "".join(f'<a href="#{k}">{_E(t)}</a>' for k, t, _ in parts)
+    body = "".join(f'<section id="{k}"><h2>{_E(t)}</h2>{h}</section>' for k, t, h in parts)
+    page_html = (
+        f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>Store-loading modes: {_E(cfg.name)}</title><style>{CSS}</style></head><body>"
+        f"<h1>Store-loading modes: {_E(cfg.name)}</h1><p>Vibration modes of the aircraft under {info.get('configurations')} external-store loadings, "
+        f"computed by Karpel's fictitious-mass coupling. Written by sweep {__version__} on {time.strftime('%Y-%m-%d %H:%M')} in {time.perf_counter() - t0:.1f} s.</p>"
+        f"<nav>{nav}</nav>{body}</body></html>")
+    path = out / "report.html"
+    _atomic_write(path, page_html)
+    if figures is not None:
+        Path(figures).mkdir(parents=True, exist_ok=True)
+        for name, png in page.saved.items():
+            (Path(figures) / f"{name}.png").write_bytes(png)
+    return path

@@ -243,3 +243,39 @@ def units_of(path: str | Path) -> dict:
     """Column -> units of a sweep Parquet file."""
     md = pq.read_schema(path).metadata or {}
     return json.loads(md.get(b"sweep.units", b"{}"))
+
+
+VIOLATION_UNITS = {
+    "check": "- (the check's name in the config)",
+    "type": "- (ratio_band, separation or min_frequency)",
+    "symmetry": "-",
+    "config_id": "-",
+    "label": "- (the mode judged: numerator, store mode or the labelled mode)",
+    "reference_label": "- (denominator or reference mode; null for min_frequency)",
+    "frequency_hz": "Hz (of label)",
+    "reference_frequency_hz": "Hz (of reference_label)",
+    "value": "the unit column: 1 (frequency ratio), % (separation from the reference) or Hz",
+    "limit": "the unit column",
+    "margin": "the unit column (negative: by how much the limit is missed)",
+    "unit": "-",
+}
+
+
+def write_violations(columns, path: str | Path) -> Path:
+    """Write violations.parquet atomically from a mapping (or DataFrame) of
+    the columns of :data:`VIOLATION_UNITS`, one row per violation."""
+    text = [("check", True), ("type", True), ("symmetry", True), ("config_id", False), ("label", False), ("reference_label", False)]
+    fields, arrays = [], []
+    for name, dictionary in text:
+        vals = pa.array(np.asarray(columns[name], dtype=object), type=pa.string(), from_pandas=True)  # None, NaN: null
+        typ = pa.dictionary(pa.int32(), pa.string()) if dictionary else pa.string()
+        fields.append((name, typ, name == "reference_label"))
+        arrays.append(vals.dictionary_encode() if dictionary else vals)
+    for name in ("frequency_hz", "reference_frequency_hz", "value", "limit", "margin"):
+        vals = np.asarray(columns[name], dtype=float)
+        fields.append((name, pa.float64(), name == "reference_frequency_hz"))
+        arrays.append(pa.array(vals, mask=np.isnan(vals) if name == "reference_frequency_hz" else None))
+    fields.append(("unit", pa.dictionary(pa.int32(), pa.string()), False))
+    arrays.append(pa.array(np.asarray(columns["unit"], dtype=object), type=pa.string()).dictionary_encode())
+    table = pa.Table.from_arrays(arrays, schema=_schema(fields, VIOLATION_UNITS, "violations"))
+    return write_table(table, path)

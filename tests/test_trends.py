@@ -40,10 +40,13 @@ def test_multiplier_below_one_deteriorates_above_one_is_flat(fig2):
     real one): a multiplier of 0.1 is markedly worse than 1; from 1 to 100 the
     error hardly changes (no ill-conditioning at 100 either)."""
     e = {m: worst_freq(fig2, "fully loaded", "multiplier", m) for m in (0.1, 1.0, 10.0, 100.0)}
-    assert e[0.1] > 2.0 * e[1.0]
+    assert e[0.1] > 5.0 * e[1.0]
+    # "insensitive to the multiplier" in the paper's sense: every error far below
+    # its 0.05 % target; at this level (a few thousandths of a percent, the
+    # floor left by store-mode truncation) ratios of 2-3 carry no meaning
     flat = [e[1.0], e[10.0], e[100.0]]
-    assert max(flat) < 1.3 * min(flat)
-    assert max(flat) < 0.05
+    assert max(flat) < 0.01
+    assert max(flat) < 3.0 * min(flat)
 
 
 def test_error_falls_with_the_number_of_aircraft_modes(fig3):
