@@ -8,10 +8,10 @@ JOBS   ?= 2
 
 .PHONY: install test sweep databases bench studies clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,nastran]'
+	$(PY) -m pip install --quiet -e '.[test,nastran,cluster]'
 	touch $(STAMP)
 
 install: $(STAMP)

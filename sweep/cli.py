@@ -62,7 +62,7 @@ def _run(a) -> int:
     from .engine import run
 
     cfg = load_config(a.config)
-    s = run(cfg, jobs=a.jobs, fresh=a.fresh, audit=a.audit, progress=not a.quiet)
+    s = run(cfg, jobs=a.jobs, fresh=a.fresh, audit=a.audit, progress=not a.quiet, scheduler=a.scheduler)
     out = s.out_dir
     print(f"{cfg.name}: {s.configurations} configurations x {len(s.cases)} cases in {s.timings['total_s']:.1f} s "
           f"(solve {s.timings['solve_s']:.1f} s); {len(s.failed)} failed")
@@ -103,6 +103,8 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="solve every loading and write the Parquet tables")
     r.add_argument("config", help="configs/NAME.toml")
     r.add_argument("--jobs", type=int, default=None, help="worker processes (default: the config's, else 2)")
+    r.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="solve on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 (default: the config's [run] scheduler, else local workers; needs the cluster extra)")
     r.add_argument("--fresh", action="store_true", help="discard finished parts and start over")
     r.add_argument("--audit", type=int, default=None, metavar="K", help="configurations per case checked against the direct solution")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -17,6 +17,14 @@ A run killed at any moment and started again with the same command finds
 the finished parts and solves only the rest: the final tables hold every
 configuration exactly once.  Workers open the database once per process and
 pin BLAS to one thread; parallelism comes from the processes.
+
+With a Dask scheduler (``scheduler=`` / ``--scheduler`` / ``[run] scheduler``)
+the same batches run on the cluster's workers through joblib's dask backend
+(:func:`cluster_solve`): the database's arrays reach every worker once, as
+a worker plugin (:class:`ShippedDatabase`; workers never read the HDF5
+file), each task returns its part file and only this process writes
+files, so resume, exactly-once and the tables themselves are those of a
+local run (docs/cluster.md).
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ import logging
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -38,14 +46,23 @@ from .coupling import EMPTY as EMPTY_CODE
 from .database import Database
 from .enumerate import EMPTY, LoadingSpace, StoreInfo, build_space
 from .build import code_fingerprint
-from .errors import SweepError
+from .errors import InputError, SweepError
 
-__all__ = ["RunSummary", "prepare", "enumerate_to_parquet", "run", "worker_solve"]
+__all__ = ["RunSummary", "prepare", "enumerate_to_parquet", "run", "worker_solve", "cluster_solve", "ShippedDatabase"]
 
 log = logging.getLogger("sweep.run")
 
 #: process-local cache of opened databases and couplers (workers open the file once)
 _OPEN: dict = {}
+#: on a cluster worker: database sha256 -> ShippedDatabase (set by the plugin)
+_SHIPPED: dict = {}
+#: this process's environment (cluster workers compare it with the client's)
+_ENV: dict = {}
+#: the modules whose source a run's results depend on (manifest, cluster workers)
+_RUN_CODE = ("coupling.py", "engine.py", "results.py", "enumerate.py")
+#: per-process counters of the cluster path: shipped databases unpickled,
+#: couplers built, batches solved (read from the workers by tests, Client.run)
+_CLUSTER_STATS = {"payload_loads": 0, "couplers": 0, "batches": 0}
 
 
 @dataclass
@@ -139,17 +156,14 @@ def _open_cached(db_path: str, db_sha: str, case: str):
     return entry["db"], cp
 
 
-def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: list, n_keep: int, fmax: float | None, part: str) -> tuple:
-    """Solve one (case, batch) and write its part file atomically.
-
-    Returns (part, configurations, failed, seconds, peak RSS of this process in MB)."""
+def _solve_table(cp, case: str, codes: np.ndarray, ids: list, n_keep: int, fmax: float | None):
+    """The part table of one (case, batch), its failures in the metadata;
+    returns (table, number of failed configurations)."""
     from threadpoolctl import threadpool_limits
 
-    from .results import frequency_table, write_table
+    from .results import frequency_table
 
-    t0 = time.perf_counter()
     with threadpool_limits(limits=1):
-        db, cp = _open_cached(db_path, db_sha, case)
         res = cp.solve_batch(codes, n_keep)
     keep = res.ok[:, None] & np.isfinite(res.frequency_hz)
     if fmax is not None:
@@ -161,8 +175,170 @@ def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: l
     failed = {ids[i]: res.message[i] for i in np.nonzero(~res.ok)[0]}
     meta = dict(table.schema.metadata or {})
     meta[b"sweep.failed"] = json.dumps(failed).encode()
-    write_table(table.replace_schema_metadata(meta), part)
-    return part, len(ids), len(failed), time.perf_counter() - t0, _peak_rss_mb()
+    return table.replace_schema_metadata(meta), len(failed)
+
+
+def worker_solve(db_path: str, db_sha: str, case: str, codes: np.ndarray, ids: list, n_keep: int, fmax: float | None, part: str) -> tuple:
+    """Solve one (case, batch) and write its part file atomically.
+
+    Returns (part, configurations, failed, seconds, peak RSS of this process in MB)."""
+    from threadpoolctl import threadpool_limits
+
+    from .results import write_table
+
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=1):
+        db, cp = _open_cached(db_path, db_sha, case)
+    table, nfail = _solve_table(cp, case, codes, ids, n_keep, fmax)
+    write_table(table, part)
+    return part, len(ids), nfail, time.perf_counter() - t0, _peak_rss_mb()
+
+
+def _environment() -> dict:
+    """What must be the same on the client and every cluster worker for the
+    tables to be bit-for-bit those of a local run."""
+    import platform
+
+    import scipy
+
+    return {
+        "sweep": __version__, "code_sha256": code_fingerprint(_RUN_CODE + ("database.py", "entities.py")),
+        "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+    }
+
+
+class ShippedDatabase:
+    """What a cluster worker needs of the database, in memory: the aircraft
+    modes of every case and the reduced store catalogue (the FE matrices, used
+    only by the client's audit, stay behind).  Sent to every worker once, as
+    a worker plugin (:func:`_plugin_class`), also to a worker that joins or
+    is restarted mid-run; tasks name it by the database's sha256 and workers
+    never open the HDF5 file.  Its couplers are cached on the worker by that
+    sha256 (as :func:`_open_cached` does for files)."""
+
+    def __init__(self, db: Database, db_sha: str):
+        self.db_sha = db_sha
+        self.environment = _environment()
+        stores = [replace(s, model=None) for s in db.stores]
+        self.db = replace(db, _h={"cases": db._h["cases"], "stores": stores, "fe": None})
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        _CLUSTER_STATS["payload_loads"] += 1
+
+    def coupler(self, case: str):
+        key = ("shipped", self.db_sha)
+        entry = _OPEN.get(key)
+        if entry is None:
+            here = _worker_environment()
+            diff = [f"{k} {here.get(k)} here, {v} on the client" for k, v in self.environment.items() if here.get(k) != v]
+            if diff:
+                raise SweepError(f"cluster worker {_worker_name()}: not the client's sweep environment ({'; '.join(diff)}); install the same sweep version and packages on every machine")
+            _OPEN.clear()  # one database per worker at a time
+            entry = {"db": self.db, "couplers": {}}
+            _OPEN[key] = entry
+        cp = entry["couplers"].get(case)
+        if cp is None:
+            from threadpoolctl import threadpool_limits
+
+            with threadpool_limits(limits=1):
+                cp = entry["db"].coupler(case)
+            entry["couplers"][case] = cp
+            _CLUSTER_STATS["couplers"] += 1
+        return cp
+
+
+def _plugin_class():
+    """The worker plugin that installs a ShippedDatabase on every worker of
+    the cluster (distributed.WorkerPlugin; made on first use because dask is
+    an optional extra).  It lives in this module as ``_ShipDatabase`` (see
+    the module ``__getattr__``) so that it pickles by reference: a worker
+    unpickles the database once, when the plugin reaches it."""
+    cls = globals().get("_ShipDatabase")
+    if cls is None:
+        from distributed.diagnostics.plugin import WorkerPlugin
+
+        class _ShipDatabase(WorkerPlugin):
+            def __init__(self, shipped: ShippedDatabase):
+                self.shipped = shipped
+                self.name = f"sweep-database-{shipped.db_sha[:16]}"
+
+            def setup(self, worker):
+                _SHIPPED[self.shipped.db_sha] = self.shipped
+
+            def teardown(self, worker):
+                _SHIPPED.pop(self.shipped.db_sha, None)
+                _OPEN.pop(("shipped", self.shipped.db_sha), None)
+
+        _ShipDatabase.__module__, _ShipDatabase.__qualname__ = __name__, "_ShipDatabase"
+        globals()["_ShipDatabase"] = cls = _ShipDatabase
+    return cls
+
+
+def __getattr__(name: str):
+    if name == "_ShipDatabase":  # a worker unpickling the plugin
+        return _plugin_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _worker_environment() -> dict:
+    if not _ENV:
+        _ENV.update(_environment())
+    return _ENV
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"pid {os.getpid()}"
+
+
+def cluster_solve(db_sha: str, case: str, batch: tuple, n_keep: int, fmax: float | None, part: str) -> tuple:
+    """On a cluster worker: solve one (case, batch) with the database shipped
+    to this worker and return the part file's bytes to the client, which
+    writes them (only the client writes files; encoding the Parquet here
+    keeps that work off the client).  ``batch`` is (codes, config ids).
+
+    Returns (part, configurations, failed, seconds, peak RSS in MB, bytes)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    codes, ids = batch
+    t0 = time.perf_counter()
+    shipped = _SHIPPED.get(db_sha)
+    if shipped is None:
+        raise SweepError(f"cluster worker {_worker_name()}: database {db_sha[:12]} was not shipped to it (is it connected to another scheduler?)")
+    cp = shipped.coupler(case)
+    table, nfail = _solve_table(cp, case, codes, ids, n_keep, fmax)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")  # as results.write_table
+    _CLUSTER_STATS["batches"] += 1
+    return part, len(ids), nfail, time.perf_counter() - t0, _peak_rss_mb(), sink.getvalue().to_pybytes()
+
+
+def _write_part(data: bytes, part: str) -> None:
+    """Write a part file that a cluster worker encoded, atomically (the
+    temporary name is the one _prepare_parts clears after a kill)."""
+    path = Path(part)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _cluster_stats(reset: bool = False) -> dict:
+    """This process's counters of the cluster path (for Client.run)."""
+    out = dict(_CLUSTER_STATS)
+    if reset:
+        for k in _CLUSTER_STATS:
+            _CLUSTER_STATS[k] = 0
+    return out
 
 
 def _peak_rss_mb() -> float:
@@ -182,7 +358,7 @@ def _manifest(cfg: SweepConfig, db: Database, db_sha: str, cases, n_keep: int, c
         "cases": list(cases),
         "configurations": count,
         "tool_version": __version__,
-        "code_sha256": code_fingerprint(("coupling.py", "engine.py", "results.py", "enumerate.py")),
+        "code_sha256": code_fingerprint(_RUN_CODE),
     }
 
 
@@ -230,12 +406,96 @@ def _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, done: set):
 
 def _worker_died(exc: BaseException) -> bool:
     name = type(exc).__name__
-    return "TerminatedWorker" in name or "BrokenProcessPool" in name
+    # loky: TerminatedWorkerError, BrokenProcessPool; Dask: KilledWorker (a task
+    # that took down its workers allowed-failures times), CancelledError (a
+    # future cancelled on the scheduler, e.g. a lost client connection)
+    return any(k in name for k in ("TerminatedWorker", "BrokenProcessPool", "KilledWorker", "CancelledError"))
 
 
-def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progress, total, initial) -> int:
-    """Run every unfinished (case, batch); a worker that dies is replaced and
-    its batch solved again.  Returns (configuration-cases solved now, peak
+#: how long a run waits for the first worker of a Dask scheduler
+WORKER_WAIT_S = 60.0
+
+
+@dataclass
+class _Cluster:
+    """A connected Dask client and the database its workers were sent."""
+
+    address: str
+    client: object
+    db_sha: str | None = None
+    plugin: str | None = None
+    threads: int = 0  # worker threads when the run started
+
+    def ship(self, db: Database, db_sha: str) -> None:
+        """Send the database's arrays to every worker, now and on joining."""
+        plugin = _plugin_class()(ShippedDatabase(db, db_sha))
+        self.client.register_plugin(plugin, name=plugin.name)
+        self.db_sha, self.plugin = db_sha, plugin.name
+        nthreads = self.client.nthreads()
+        self.threads = sum(nthreads.values())
+        log.info("Dask scheduler %s: %d worker(s), %d thread(s)", self.address, len(nthreads), self.threads)
+        if any(n > 1 for n in nthreads.values()):
+            log.warning("Dask workers with more than one thread (dask worker --nthreads 1 is the supported set-up: one BLAS thread per process)")
+
+    def close(self) -> None:
+        try:
+            if self.plugin is not None:
+                self.client.unregister_worker_plugin(self.plugin)  # the workers let go of the database
+        except Exception as exc:  # a scheduler gone by now: nothing left to free
+            log.info("could not unregister %s: %s", self.plugin, exc)
+        finally:
+            self.client.close()
+
+
+def _connect(cfg: SweepConfig, scheduler: str | None) -> _Cluster | None:
+    """Connect to the run's Dask scheduler (``scheduler`` argument, else the
+    config's ``[run] scheduler``); None: local worker processes."""
+    address = cfg.scheduler if scheduler is None else scheduler
+    if address is None:
+        return None
+    where = {"key": "--scheduler"} if scheduler is not None else {"file": str(cfg.path), "key": "run.scheduler"}
+    address = address.strip()
+    if not address:
+        raise InputError("must be a Dask scheduler address such as tcp://HOST:8786, got ''", **where)
+    try:
+        from distributed import Client
+        from distributed.comm import resolve_address
+    except ImportError:
+        raise InputError(f"running on the Dask scheduler {address} needs dask.distributed: install sweep's `cluster` extra (pip install 'sweep[cluster]')", **where) from None
+    try:
+        resolve_address(address)  # a malformed address: before Client, whose half-made instance hangs at exit
+        client = Client(address, set_as_default=False)
+    except (OSError, ValueError, TypeError) as exc:
+        msg = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise InputError(f"cannot connect to the Dask scheduler at {address}: {msg}", **where) from None
+    try:
+        client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+    except (TimeoutError, OSError):
+        client.close()
+        raise InputError(f"the Dask scheduler at {address} has no worker after {WORKER_WAIT_S:.0f} s; start some with `dask worker {address} --nthreads 1`", **where) from None
+    return _Cluster(address, client)
+
+
+def _solve_on_cluster(cluster: _Cluster, pending):
+    """The (case, batch) tasks on the Dask cluster through joblib's dask
+    backend.  The database is on every worker already (:meth:`_Cluster.ship`);
+    each task carries its database sha256 and its batch (a tuple, so joblib
+    sends it inline instead of scattering it) and returns its part file's
+    bytes, which the client writes.  Yields worker_solve's result tuples."""
+    from joblib import Parallel, delayed, parallel_config
+
+    calls = (delayed(cluster_solve)(cluster.db_sha, a[2], (a[3], a[4]), a[5], a[6], a[7]) for a, _ in pending)
+    with parallel_config(backend="dask", client=cluster.client):
+        with Parallel(n_jobs=-1, return_as="generator_unordered", pre_dispatch="2*n_jobs", batch_size=1) as par:
+            for part, n, nfail, secs, rss, data in par(calls):
+                _write_part(data, part)
+                yield part, n, nfail, secs, rss
+
+
+def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progress, total, initial, cluster: _Cluster | None = None) -> int:
+    """Run every unfinished (case, batch) on local worker processes or, with
+    ``cluster``, on the Dask cluster; a worker that dies is replaced and its
+    batch solved again.  Returns (configuration-cases solved now, peak
     worker RSS in MB)."""
     from joblib import Parallel, delayed
     from tqdm import tqdm
@@ -247,7 +507,12 @@ def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progres
         for attempt in range(4):
             pending = _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, set())
             try:
-                if jobs <= 1:
+                if cluster is not None:
+                    for _part, n, _nfail, _secs, rss in _solve_on_cluster(cluster, pending):
+                        solved += n
+                        peak["worker_mb"] = max(peak["worker_mb"], rss)
+                        bar.update(n)
+                elif jobs <= 1:
                     for args, n in pending:
                         r = worker_solve(*args)
                         solved += n
@@ -341,28 +606,39 @@ def _cid(loading: dict) -> str:
     return config_id(loading)
 
 
-def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit: int | None = None, progress: bool = True, announce=print) -> RunSummary:
-    """Run a sweep config end to end (see the module docstring)."""
+def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit: int | None = None, progress: bool = True, announce=print, scheduler: str | None = None) -> RunSummary:
+    """Run a sweep config end to end (see the module docstring).
+
+    ``scheduler`` (else the config's ``[run] scheduler``): the address of a
+    Dask scheduler (tcp://HOST:8786) whose workers solve the batches instead
+    of ``jobs`` local processes; the tables are the same (docs/cluster.md)."""
     from .results import frequency_schema, merge_parts, audit_table, write_table
 
     t0 = time.perf_counter()
     # every check of the input first: a bad config writes nothing
     db, space, cases = prepare(cfg, announce)
+    cluster = _connect(cfg, scheduler)
     out = cfg.out_dir
-    out.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(out / "run.log")
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     logger = logging.getLogger("sweep")
-    logger.addHandler(handler)
-    logger.setLevel(logging.INFO)
+    handler = None
     try:
+        out.mkdir(parents=True, exist_ok=True)
+        handler = logging.FileHandler(out / "run.log")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
         log.info("sweep %s: config %s (sha256 %s), database %s", __version__, cfg.path, cfg.sha256[:12], db.path)
         db_sha = _file_sha(db.path)
         count = space.count()
         n_keep = cfg.modes
         jobs = cfg.jobs if jobs is None else int(jobs)
         sample_size = cfg.audit.sample if audit is None else int(audit)
-        announce(f"{cfg.name}: {count} configurations x {len(cases)} cases ({', '.join(cases)}), {n_keep} modes each, {jobs} worker(s)")
+        if cluster is not None:
+            cluster.ship(db, db_sha)
+            where = f"the Dask cluster at {cluster.address} ({cluster.threads} worker thread(s))"
+        else:
+            where = f"{jobs} worker(s)"
+        announce(f"{cfg.name}: {count} configurations x {len(cases)} cases ({', '.join(cases)}), {n_keep} modes each, {where}")
         log.info("%d configurations (raw %d) x cases %s", count, space.raw_count, list(cases))
         t1 = time.perf_counter()
         rng = np.random.default_rng(cfg.audit.seed)
@@ -376,7 +652,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
         if resumed_parts:
             announce(f"resuming: {resumed_parts} finished batch(es) kept from an earlier run")
             log.info("resuming: %d finished parts kept", resumed_parts)
-        solved, worker_rss = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs)
+        solved, worker_rss = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs, cluster)
         t3 = time.perf_counter()
         nb = (count + cfg.batch_size - 1) // cfg.batch_size
         parts = [_parts_dir(cfg) / case / f"part-{b:06d}.parquet" for case in cases for b in range(nb)]
@@ -416,6 +692,8 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
             "database": str(db.path), "database_sha256": db_sha, "database_recipe_sha256": db.meta.get("recipe_sha256"),
             "cases": list(cases), "configurations": count, "raw_combinations": space.raw_count, "modes_per_case": n_keep,
             "frequency_rows": rows, "failed_configurations": len(status), "jobs": jobs, "batch_size": cfg.batch_size,
+            "scheduler": cluster.address if cluster is not None else None,
+            "cluster_threads": cluster.threads if cluster is not None else None,
             "solved_this_run": solved, "resumed_batches": resumed_parts,
             "timings_s": summary.timings,
             "throughput_configurations_per_s": solve_rate,
@@ -435,5 +713,8 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
         log.info("done: %d rows, %d failed, audit worst %.4f %% (tolerance %.4f %%)", rows, len(status), summary.audit_worst_percent or 0.0, cfg.audit.tolerance_percent)
         return summary
     finally:
-        logger.removeHandler(handler)
-        handler.close()
+        if handler is not None:
+            logger.removeHandler(handler)
+            handler.close()
+        if cluster is not None:
+            cluster.close()

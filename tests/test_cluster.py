@@ -1,0 +1,253 @@
+"""The sweep on a Dask cluster (`--scheduler`, `[run] scheduler`): a
+``distributed.LocalCluster`` on loopback with two worker processes runs the
+small config of test_engine; its tables equal the local run's, the database
+reaches each worker once (never the HDF5 file), a worker killed mid-run
+costs nothing, a genuine failure keeps the finished parts for resume, and a
+bad scheduler address is one line with exit status 2."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+import dask  # noqa: E402
+
+from sweep import engine  # noqa: E402
+from sweep.cli import main  # noqa: E402
+from sweep.config import load_config  # noqa: E402
+from sweep.engine import run  # noqa: E402
+
+from .test_engine import tables, write_config  # noqa: E402
+
+BATCH = 4  # ~50 batches per case: enough tasks to kill a worker in the middle
+
+
+def quiet(*_):
+    pass
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as c:
+        with distributed.Client(c) as client:
+            client.wait_for_workers(2, timeout=60)
+            yield c, client
+
+
+@pytest.fixture(scope="module")
+def local_cfg(tmp_path_factory):
+    """The reference: the same config on two local (loky) worker processes."""
+    cfg = load_config(write_config(tmp_path_factory.mktemp("local"), "small", jobs=2, batch=BATCH))
+    run(cfg, progress=False, audit=0, announce=quiet)
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def local(local_cfg):
+    return tables(local_cfg)
+
+
+def n_parts(cfg) -> int:
+    return len(list((cfg.out_dir / "parts").rglob("part-*.parquet")))
+
+
+def assert_same_tables(cfg, local):
+    f, c = tables(cfg)
+    assert not f.duplicated(["config_id", "symmetry", "mode"]).any() and c.config_id.is_unique
+    pd.testing.assert_frame_equal(f, local[0])
+    pd.testing.assert_frame_equal(c, local[1])
+
+
+def test_cluster_run_equals_the_local_run_and_ships_the_database_once_per_worker(cluster, local, local_cfg, tmp_path):
+    lc, client = cluster
+
+    def forbid_opening_the_file():  # runs on each worker: the cluster path must not read the .h5
+        import sweep.database as d
+
+        def refuse(cls, path):
+            raise AssertionError(f"a cluster worker opened {path}")
+
+        d.Database.open = classmethod(refuse)
+
+    client.run(forbid_opening_the_file)
+    client.run(engine._cluster_stats, reset=True)
+    cfg = load_config(write_config(tmp_path, "small", jobs=2, batch=BATCH))
+    said = []
+    s = run(cfg, progress=False, audit=0, announce=said.append, scheduler=lc.scheduler_address)
+    assert_same_tables(cfg, local)
+    mine = sorted(p.relative_to(cfg.out_dir) for p in (cfg.out_dir / "parts").rglob("part-*.parquet"))
+    assert mine == sorted(p.relative_to(local_cfg.out_dir) for p in (local_cfg.out_dir / "parts").rglob("part-*.parquet"))
+    for p in mine:  # the client writes the very part files a local worker writes
+        assert (cfg.out_dir / p).read_bytes() == (local_cfg.out_dir / p).read_bytes(), p
+    assert any("Dask cluster at " + lc.scheduler_address in m for m in said)
+    tasks = 2 * -(-s.configurations // BATCH)
+    stats = client.run(engine._cluster_stats)
+    assert sum(w["batches"] for w in stats.values()) == tasks
+    for addr, w in stats.items():
+        # once per worker, not per batch: one unpickled database, one coupler per case
+        assert w["payload_loads"] == 1 and w["couplers"] <= 2 and w["batches"] > 2, (addr, w)
+    info = json.loads((cfg.out_dir / "run.json").read_text())
+    assert info["scheduler"] == lc.scheduler_address and info["cluster_threads"] == 2
+
+
+def test_a_killed_worker_costs_nothing(cluster, local, tmp_path):
+    lc, client = cluster
+    path = write_config(tmp_path, "small", jobs=2, batch=BATCH)
+    path.write_text(path.read_text() + f'scheduler = "{lc.scheduler_address}"\n')  # [run] is the last table
+    cfg = load_config(path)
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def killer():
+        t0 = time.time()
+        while n_parts(cfg) < 6 and time.time() - t0 < 60:
+            time.sleep(0.01)
+        killed["parts"] = n_parts(cfg)
+        os.kill(next(iter(pids.values())), signal.SIGKILL)  # the nanny starts a new worker
+
+    th = threading.Thread(target=killer, daemon=True)
+    th.start()
+    s = run(cfg, progress=False, audit=0, announce=quiet)
+    th.join(timeout=60)
+    total = 2 * -(-s.configurations // BATCH)
+    assert 6 <= killed["parts"] < total, "the worker was not killed in the middle of the run"
+    assert n_parts(cfg) == total
+    assert_same_tables(cfg, local)
+    client.wait_for_workers(2, timeout=60)
+
+
+def test_a_genuine_failure_keeps_the_finished_parts_for_resume(cluster, local, tmp_path):
+    lc, client = cluster
+
+    def break_after_three_batches():
+        import sweep.engine as e
+
+        e._real_solve_table = e._solve_table
+
+        def broken(*a, **k):
+            if e._CLUSTER_STATS["batches"] >= 3:
+                raise RuntimeError("boom in the worker")
+            return e._real_solve_table(*a, **k)
+
+        e._solve_table = broken
+
+    def repair():
+        import sweep.engine as e
+
+        e._solve_table = getattr(e, "_real_solve_table", e._solve_table)
+
+    cfg = load_config(write_config(tmp_path, "small", jobs=2, batch=BATCH))
+    client.run(engine._cluster_stats, reset=True)
+    client.run(break_after_three_batches)
+    try:
+        with pytest.raises(RuntimeError, match="boom in the worker"):
+            run(cfg, progress=False, audit=0, announce=quiet, scheduler=lc.scheduler_address)
+    finally:
+        client.run(repair)
+    kept = n_parts(cfg)
+    assert kept >= 1 and not (cfg.out_dir / "frequencies.parquet").exists()
+    said = []
+    s = run(cfg, progress=False, audit=0, announce=said.append, scheduler=lc.scheduler_address)
+    assert any(m.startswith("resuming") for m in said) and s.resumed >= kept
+    assert s.solved_now < 2 * s.configurations
+    assert_same_tables(cfg, local)
+
+
+def test_a_worker_with_another_environment_is_refused(cluster, tmp_path):
+    from sweep.errors import SweepError
+
+    lc, client = cluster
+
+    def pretend_another_numpy():
+        import sweep.engine as e
+
+        e._ENV.update(e._environment())
+        e._ENV["numpy"] = "0.0"
+
+    def forget():
+        import sweep.engine as e
+
+        e._ENV.clear()
+
+    client.run(pretend_another_numpy)
+    try:
+        with pytest.raises(SweepError, match=r"not the client's sweep environment \(numpy 0\.0 here, .* on the client\); install the same"):
+            run(load_config(write_config(tmp_path, "small", batch=BATCH)), progress=False, audit=0, announce=quiet, scheduler=lc.scheduler_address)
+    finally:
+        client.run(forget)
+
+
+def test_a_bad_scheduler_address_is_one_line_and_writes_nothing(tmp_path, capsys):
+    p = write_config(tmp_path, "small", jobs=2, batch=BATCH)
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        code = main(["run", str(p), "-q", "--scheduler", "tcp://127.0.0.1:1"])
+    out, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith("error: --scheduler: cannot connect to the Dask scheduler at tcp://127.0.0.1:1")
+    p.write_text(p.read_text() + 'scheduler = "nonsense://x"\n')
+    code = main(["run", str(p), "-q"])
+    out, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"error: {p}: run.scheduler: cannot connect to the Dask scheduler at nonsense://x: unknown address scheme")
+    assert not (tmp_path / "reports").exists()
+
+
+def test_without_dask_one_line_names_the_cluster_extra(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    p = write_config(tmp_path, "small")
+    code = main(["run", str(p), "-q", "--scheduler", "tcp://127.0.0.1:8786"])
+    out, err = capsys.readouterr()
+    assert code == 2 and err.count("\n") == 1 and "`cluster` extra" in err and "pip install 'sweep[cluster]'" in err, err
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_the_documented_commands(local, tmp_path):
+    """docs/cluster.md as written: `dask scheduler`, `dask worker ADDRESS
+    --nworkers 2 --nthreads 1` (started elsewhere: another folder), then
+    `sweep run CONFIG --scheduler ADDRESS`."""
+    dask_cli = Path(sys.executable).with_name("dask")
+    if not dask_cli.exists():
+        pytest.skip("no dask command beside this Python")
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    elsewhere = tmp_path / "worker-machine"
+    elsewhere.mkdir()
+    log = open(tmp_path / "dask.log", "wb")
+    procs = [subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", address.rsplit(":", 1)[1], "--no-dashboard"], stdout=log, stderr=log)]
+    try:
+        procs.append(subprocess.Popen([str(dask_cli), "worker", address, "--nworkers", "2", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"], cwd=elsewhere, stdout=log, stderr=log))
+        with distributed.Client(address, timeout=30) as c:
+            c.wait_for_workers(2, timeout=60)
+        cfg_path = write_config(tmp_path, "small", jobs=2, batch=BATCH)
+        r = subprocess.run([sys.executable, "-m", "sweep.cli", "run", str(cfg_path), "-q", "--audit", "0", "--scheduler", address], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert f"the Dask cluster at {address} (2 worker thread(s))" in r.stdout
+        assert_same_tables(load_config(cfg_path), local)
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+        log.close()
