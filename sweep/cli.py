@@ -104,7 +104,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("config", help="configs/NAME.toml")
     r.add_argument("--jobs", type=int, default=None, help="worker processes (default: the config's, else 2)")
     r.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="solve on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 (default: the config's [run] scheduler, else local workers; needs the cluster extra)")
+                   help="solve on the Dask cluster of this scheduler, e.g. tcp://HOST:8786, or 'local' for local workers (default: the config's [run] scheduler, else local workers; needs the cluster extra)")
     r.add_argument("--fresh", action="store_true", help="discard finished parts and start over")
     r.add_argument("--audit", type=int, default=None, metavar="K", help="configurations per case checked against the direct solution")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -127,8 +127,12 @@ def main(argv=None) -> int:
     if getattr(a, "audit", None) is not None and a.audit < 0:
         print(f"error: --audit: must be 0 or more, got {a.audit}", file=sys.stderr)
         return EXIT_INPUT
+    from threadpoolctl import threadpool_limits
+
     try:
-        return a.func(a)
+        # compute pins BLAS to one thread: parallelism comes from worker processes
+        with threadpool_limits(limits=1):
+            return a.func(a)
     except SweepError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT

@@ -455,8 +455,10 @@ def _connect(cfg: SweepConfig, scheduler: str | None) -> _Cluster | None:
         return None
     where = {"key": "--scheduler"} if scheduler is not None else {"file": str(cfg.path), "key": "run.scheduler"}
     address = address.strip()
+    if address == "local":  # `--scheduler local` overrides a config's scheduler
+        return None
     if not address:
-        raise InputError("must be a Dask scheduler address such as tcp://HOST:8786, got ''", **where)
+        raise InputError("must be a Dask scheduler address such as tcp://HOST:8786 (or 'local'), got ''", **where)
     try:
         from distributed import Client
         from distributed.comm import resolve_address
@@ -674,8 +676,9 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
         for n in notes:
             log.info("audit: %s", n)
         t5 = time.perf_counter()
+        # always written, empty when nothing was audited: no stale table from an earlier run
+        write_table(audit_table(audit_rows), out / "audit.parquet")
         if audit_rows:
-            write_table(audit_table(audit_rows), out / "audit.parquet")
             ef = np.array([abs(r["frequency_error_percent"]) for r in audit_rows])
             em = np.array([abs(r["generalized_mass_error_percent"]) for r in audit_rows if r["generalized_mass_error_percent"] is not None])
             summary.audit_worst_percent = float(ef.max())
@@ -689,7 +692,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
         solve_rate = solved / (t3 - t2) if solved and t3 > t2 else None
         info = {
             "tool": "sweep", "tool_version": __version__, "config": str(cfg.path), "config_sha256": cfg.sha256,
-            "database": str(db.path), "database_sha256": db_sha, "database_recipe_sha256": db.meta.get("recipe_sha256"),
+            "database": str(Path(db.path).resolve()), "database_sha256": db_sha, "database_recipe_sha256": db.meta.get("recipe_sha256"),
             "cases": list(cases), "configurations": count, "raw_combinations": space.raw_count, "modes_per_case": n_keep,
             "frequency_rows": rows, "failed_configurations": len(status), "jobs": jobs, "batch_size": cfg.batch_size,
             "scheduler": cluster.address if cluster is not None else None,

@@ -202,7 +202,7 @@ def _wait_for_parts(folder: Path, n: int, proc, timeout=120) -> None:
     t0 = time.time()
     while len(list(folder.rglob("part-*.parquet"))) < n:
         if proc.poll() is not None:
-            raise AssertionError(f"run ended early: {proc.stderr.read().decode()}")
+            raise AssertionError(f"run ended early: {proc.communicate()[1].decode()}")
         if time.time() - t0 > timeout:
             raise AssertionError("no parts appeared")
         time.sleep(0.05)
@@ -218,7 +218,7 @@ def test_resume_after_the_run_is_killed(one_worker, tmp_path):
     for child in _children(p.pid):
         os.kill(child, signal.SIGKILL)
     p.send_signal(signal.SIGKILL)
-    p.wait()
+    p.communicate()
     assert not (cfg.out_dir / "frequencies.parquet").exists()
     done_before = len(list((cfg.out_dir / "parts").rglob("part-*.parquet")))
     r = subprocess.run([sys.executable, "-m", "sweep.cli", "run", str(cfg_path), "-q"], cwd=ROOT, capture_output=True, text=True)
