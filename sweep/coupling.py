@@ -446,7 +446,7 @@ class Coupler:
         good = np.nonzero(ok)[0]
         for c0 in range(0, good.size, chunk):
             rows = good[c0 : c0 + chunk]
-            res, failed = self._solve_chunk(codes[rows], m)
+            res, failed = self._solve_chunk(codes[rows], m, keep_signs=keep_shapes)
             for j, why in failed.items():
                 ok[rows[j]] = False
                 msg[rows[j]] = why
@@ -457,7 +457,7 @@ class Coupler:
                 Xall[rows[live]] = res["X"][live]
         return BatchModes(**out, ok=ok, message=tuple(msg), X=Xall)
 
-    def _solve_chunk(self, codes: np.ndarray, m: int):
+    def _solve_chunk(self, codes: np.ndarray, m: int, keep_signs: bool = True):
         G = codes.shape[0]
         n, r = self.n, self.r
         M, K, used, slots = self._assemble_padded(codes)
@@ -469,16 +469,18 @@ class Coupler:
         for size in np.unique(sizes):
             grp = np.nonzero(sizes == size)[0]
             idx = np.nonzero(used[grp])[1].reshape(grp.size, size)  # used coordinates, in order
-            Mc = np.take_along_axis(np.take_along_axis(M[grp], idx[:, :, None], axis=1), idx[:, None, :], axis=2)
-            Kc = np.take_along_axis(K[grp], idx, axis=1)
+            # one gather of the used rows and columns (flat indices into each matrix)
+            flat = (idx[:, :, None] * Np + idx[:, None, :]).reshape(grp.size, -1)
+            Mc = M.reshape(G, -1)[grp[:, None], flat].reshape(grp.size, size, size)
+            Kc = K[grp[:, None], idx]
             try:
-                wg, Xg = _condensed_eigh(Mc, Kc, r, m)
+                wg, Xg = _condensed_eigh(Mc, Kc, r, m, signs=keep_signs)
                 solved = [(grp, idx, wg, Xg)]
             except (np.linalg.LinAlgError, FloatingPointError, ValueError):
                 solved = []
                 for j in range(grp.size):  # isolate the failing configurations
                     try:
-                        wj, Xj = _condensed_eigh(Mc[j : j + 1], Kc[j : j + 1], r, m)
+                        wj, Xj = _condensed_eigh(Mc[j : j + 1], Kc[j : j + 1], r, m, signs=keep_signs)
                         solved.append((grp[j : j + 1], idx[j : j + 1], wj, Xj))
                     except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
                         failed[int(grp[j])] = f"coupled eigensolution failed: {exc}"
@@ -505,7 +507,7 @@ class Coupler:
         xa = X[:, :n, :]
         po = self.modes.psi_output
         umax = np.abs(po @ xa).max(axis=1) if po.size else np.zeros((G, m))  # Eq. 9 on output rows
-        W = M @ X  # M_c X, for the store-mode references
+        W = M[:, n:, :] @ X  # rows of M_c X for the store coordinates (store-mode references)
         # clean-mode references: MAC of the aircraft part xi_A with each clean
         # shape, weighted with the clean aircraft's own mass M0 (no fictitious and
         # no store masses, so heavy stores at the interfaces do not dominate it)
@@ -530,7 +532,7 @@ class Coupler:
                 us = us + T["outB"][slot] @ xb  # Eq. 12
                 kb = np.where(codes[:, si] == EMPTY, 0, self.k[np.maximum(codes[:, si], 0)])
                 live = np.arange(k)[None, :] < kb[:, None]  # (G, k)
-                mac_s = W[:, s_, :] ** 2 / T["mB"][slot][:, :, None]
+                mac_s = W[:, s_.start - n : s_.stop - n, :] ** 2 / T["mB"][slot][:, :, None]
                 refs.append(np.where(live[:, :, None], mac_s, -1.0))
                 ref_index.append(np.where(live, T["ref"][slot][:, None] + np.arange(k)[None, :], -1))
             energy[:, si, :] = e
@@ -555,10 +557,12 @@ class Coupler:
         }
 
 
-def _condensed_eigh(M: np.ndarray, K: np.ndarray, r: int, m: int | None = None):
+def _condensed_eigh(M: np.ndarray, K: np.ndarray, r: int, m: int | None = None, signs: bool = True):
     """Lowest m eigenpairs of diag(K) x = w^2 M x for a stack, K = 0 on the
     first r coordinates (see the module docstring).  Returns (w2 (G, m),
-    X (G, N, m)) with X^T M X = I."""
+    X (G, N, m)) with X^T M X = I; with ``signs`` each mode's largest
+    coordinate is made positive (the batch path skips it: everything it
+    reports is independent of the signs)."""
     G, N, _ = M.shape
     m = N if m is None else min(m, N)
     MRR = M[:, :r, :r]
@@ -566,12 +570,13 @@ def _condensed_eigh(M: np.ndarray, K: np.ndarray, r: int, m: int | None = None):
     MEE = M[:, r:, r:]
     L = np.linalg.cholesky(MRR)  # raises LinAlgError when not positive definite
     Z = np.linalg.solve(MRR, MRE)  # M_RR^-1 M_RE
-    Mt = MEE - np.einsum("gri,grj->gij", MRE, Z)
+    C = MEE - np.swapaxes(MRE, 1, 2) @ Z  # Schur complement M_EE - M_ER M_RR^-1 M_RE
     d = K[:, r:]
     if np.any(d <= 0):
         raise np.linalg.LinAlgError("an elastic coordinate has zero or negative stiffness")
     s = 1.0 / np.sqrt(d)
-    C = Mt * s[:, :, None] * s[:, None, :]
+    C *= s[:, :, None]
+    C *= s[:, None, :]  # D^-1/2 Mt D^-1/2
     mu, Y = np.linalg.eigh(C)  # ascending mu = 1 / w^2
     ne = m - r
     w2 = np.zeros((G, m))
@@ -586,8 +591,10 @@ def _condensed_eigh(M: np.ndarray, K: np.ndarray, r: int, m: int | None = None):
         y = Y[:, :, ::-1][:, :, :ne]
         xe = y * s[:, :, None] / np.sqrt(mu_k)[:, None, :]  # unit modal mass
         X[:, r:, r:m] = xe
-        X[:, :r, r:m] = -np.einsum("gre,gem->grm", Z, xe)
+        X[:, :r, r:m] = -(Z @ xe)
         w2[:, r:m] = 1.0 / mu_k
+    if not signs:
+        return w2, X
     # a deterministic sign: largest generalized coordinate positive
     big = np.argmax(np.abs(X), axis=1)
     sign = np.sign(np.take_along_axis(X, big[:, None, :], axis=1))
