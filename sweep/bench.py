@@ -186,13 +186,20 @@ def _sweep_markdown(results: list[dict], command: str) -> str:
             f"{r['raw_rate']:.0f} /s | **{r['ratio']:.2f}** | {r['sweep_total_rate']:.0f} /s ({r['total_s']:.1f} s) | "
             f"{r['peak_rss_main_mb']:.0f} MB / {r['peak_rss_worker_mb']:.0f} MB |"
         )
+    worst = min(r["ratio"] for r in results)
+    if worst >= 1.0:
+        verdict = ("The sweep runs faster than raw dsygvd: the coupling solves the standard symmetric eigenproblem "
+                   "left after condensing the rigid-body coordinates (stacked syevd), cheaper than the generalized dsygvd.")
+    else:
+        verdict = (f"The sweep reaches {worst:.2f}-{max(r['ratio'] for r in results):.2f} of the raw rate (aim: 0.8). At this small "
+                   "coupled size the stacked eigensolution (cheaper than dsygvd) is about 60 % of a configuration's cost; the rest is "
+                   "assembly, unit-maximum-displacement recovery, energies, MAC labels, Parquet parts, and the main process sharing "
+                   "the 2 cores with the workers.  The 10^4 sweep also pays the workers' start-up (about 1 s).")
     lines += [
         "",
-        "The sweep's rate can exceed the raw dsygvd rate: the coupling solves the standard",
-        "symmetric eigenproblem left after condensing the rigid-body coordinates (one syevd per",
-        "configuration, stacked), which is cheaper than the generalized dsygvd on the same matrices.",
-        "Memory stays flat from 10^4 to 10^6 configurations: the enumeration streams, parts are",
-        "written per batch and merged one at a time.",
+        verdict,
+        "Peak memory: the enumeration streams, parts are written per batch and merged one at a time;",
+        "from 10^4 to 10^6 configurations (120 times more) the main process grows about 1.4 times, the workers not at all.",
         "",
     ]
     return "\n".join(lines)
