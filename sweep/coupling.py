@@ -176,19 +176,10 @@ class Coupler:
                 if nm not in self.store_index:
                     raise ModelError(f"station '{st}': unknown store '{nm}'")
             self.fits[st] = [self.store_index[nm] for nm in names]
-        # per (station, store): the n x n and n x k blocks of Eq. 18
-        self._A = {}
-        self._C = {}
-        for si, st in enumerate(self.stations):
-            P = PsiI[si]
-            for b in self.fits[st]:
-                s = self.stores[b]
-                A = P.T @ s.m_R @ P
-                self._A[si, b] = 0.5 * (A + A.T)
-                self._C[si, b] = P.T @ s.m_RB
         self.k = np.array([s.n_modes for s in self.stores], dtype=np.int64)
-        # stacked per station, slot 0 = empty, every store block zero-padded to the
-        # station's largest; a group of equal block sizes slices the padding off
+        # per station and fitting store, the blocks of Eq. 18, Psi_I^T m_R Psi_I
+        # (n x n) and Psi_I^T m_RB (n x k), formed once; stacked per station,
+        # slot 0 = empty, every store block zero-padded to the station's largest
         self._slot = []
         self._st = []
         for si, st in enumerate(self.stations):
@@ -212,11 +203,13 @@ class Coupler:
                 "outB": np.zeros((ns, rows, kmax)),
                 "ref": np.zeros(ns, dtype=np.int64),
             }
+            P = PsiI[si]
             for j, b in enumerate(idx, start=1):
                 sb = self.stores[b]
                 kb = int(self.k[b])
-                T["A"][j] = self._A[si, b]
-                T["C"][j, :, :kb] = self._C[si, b]
+                A = P.T @ sb.m_R @ P
+                T["A"][j] = 0.5 * (A + A.T)
+                T["C"][j, :, :kb] = P.T @ sb.m_RB
                 T["mB"][j, :kb] = sb.m_B
                 T["kB"][j, :kb] = sb.omega_B**2 * sb.m_B
                 T["mR"][j] = sb.m_R
@@ -224,6 +217,12 @@ class Coupler:
                 T["outRB"][j, : sb.psi_RB_out.shape[0]] = sb.psi_RB_out
                 T["outB"][j, : sb.psi_B_out.shape[0], :kb] = sb.psi_B_out
             self._st.append(T)
+        self._padded = {}
+        o = n
+        for si, st in enumerate(self.stations):
+            k = self._st[si]["C"].shape[2]
+            self._padded[st] = slice(o, o + k)
+            o += k
         self._build_references(clean_modes, clean_labels)
 
     # ------------------------------------------------------------- set-up
@@ -243,11 +242,9 @@ class Coupler:
             clean_labels = [f"clean {i + 1:02d}" for i in range(clean_modes.shape[1])]
         self.clean_modes = clean_modes
         labels = list(clean_labels)
-        self._ref_offset = {}
         for si, st in enumerate(self.stations):
             for b in self.fits[st]:
                 s = self.stores[b]
-                self._ref_offset[si, b] = len(labels)
                 self._st[si]["ref"][self._slot[si][b + 1]] = len(labels)
                 labels += [f"{st} {s.name} {ml}" for ml in s.mode_labels]
         self.reference_labels = tuple(labels)
@@ -273,41 +270,38 @@ class Coupler:
             out[self.stations.index(st)] = b
         return out
 
-    def _layout(self, code) -> tuple[list, int]:
-        offs = []
-        o = self.n
-        for si in range(self.S):
-            b = int(code[si])
-            k = 0 if b == EMPTY else int(self.k[b])
-            offs.append((o, k))
-            o += k
-        return offs, o
+    def unfit(self, codes: np.ndarray) -> dict:
+        """Rows of ``codes`` ((B, S) store indices) naming a store that is not
+        in the catalogue or does not fit its station: row -> message."""
+        bad = {}
+        for si, st in enumerate(self.stations):
+            c = codes[:, si]
+            wrong = (c < EMPTY) | (c >= len(self.stores))
+            wrong |= self._slot[si][np.clip(c, EMPTY, len(self.stores) - 1) + 1] < 0
+            for i in np.nonzero(wrong)[0]:
+                b = int(c[i])
+                name = self.stores[b].name if 0 <= b < len(self.stores) else f"#{b}"
+                bad.setdefault(int(i), f"store '{name}' does not fit station '{st}'")
+        return bad
 
     def assemble(self, loading) -> tuple[np.ndarray, np.ndarray, list]:
         """M_c (Nc x Nc) and diag K_c (Nc,) of Eq. 18 for one loading, with the
-        (offset, size) of each station's xi_B block."""
+        (offset, size) of each station's xi_B block: the padded assembly of
+        the batch path (:meth:`_assemble_padded`) with the unused rows dropped."""
         code = self.encode(loading) if isinstance(loading, dict) else np.asarray(loading, dtype=np.int64)
-        offs, N = self._layout(code)
-        n = self.n
-        M = np.zeros((N, N))
-        K = np.zeros(N)
-        M[:n, :n] = self.M0
-        K[:n] = self.kA
-        for si, (o, k) in enumerate(offs):
-            b = int(code[si])
-            if b == EMPTY:
-                continue
-            if b not in self.fits[self.stations[si]]:
-                raise ModelError(f"store '{self.stores[b].name}' does not fit station '{self.stations[si]}'")
-            s = self.stores[b]
-            M[:n, :n] += self._A[si, b]
-            if k:
-                C = self._C[si, b]
-                M[:n, o : o + k] = C
-                M[o : o + k, :n] = C.T
-                M[o : o + k, o : o + k] = np.diag(s.m_B)
-                K[o : o + k] = s.omega_B**2 * s.m_B
-        return M, K, offs
+        bad = self.unfit(code[None])
+        if bad:
+            raise ModelError(bad[0])
+        M, K, used, _ = self._assemble_padded(code[None])
+        idx = np.nonzero(used[0])[0]
+        offs = []
+        o = self.n
+        for st in self.stations:
+            sl_ = self.padded_layout[st]
+            k = int(used[0, sl_].sum())
+            offs.append((o, k))
+            o += k
+        return M[0][np.ix_(idx, idx)], K[0][idx], offs
 
     # ------------------------------------------------------------- single
     def solve(self, loading, method: str = "condensed") -> CoupledModes:
@@ -363,13 +357,7 @@ class Coupler:
         """Station -> slice of its xi_B slot in the padded layout of
         :meth:`solve_batch` (each slot as large as the station's largest store;
         a store with fewer modes uses the first rows of its slot)."""
-        out = {}
-        o = self.n
-        for si, st in enumerate(self.stations):
-            k = self._st[si]["C"].shape[2]
-            out[st] = slice(o, o + k)
-            o += k
-        return out
+        return self._padded
 
     def _assemble_padded(self, codes: np.ndarray):
         """M_c, diag K_c and the used-coordinate mask of a stack, padded layout."""
@@ -425,14 +413,9 @@ class Coupler:
         m = int(n_keep)
         ok = np.ones(B, dtype=bool)
         msg = [""] * B
-        for si, st in enumerate(self.stations):
-            bad = (codes[:, si] < EMPTY) | (codes[:, si] >= len(self.stores))
-            bad |= self._slot[si][np.clip(codes[:, si], EMPTY, len(self.stores) - 1) + 1] < 0
-            for i in np.nonzero(bad)[0]:
-                ok[i] = False
-                b = codes[i, si]
-                name = self.stores[b].name if 0 <= b < len(self.stores) else f"#{b}"
-                msg[i] = f"store '{name}' does not fit station '{st}'"
+        for i, why in self.unfit(codes).items():
+            ok[i] = False
+            msg[i] = why
         out = {
             "frequency_hz": np.full((B, m), np.nan),
             "generalized_mass": np.full((B, m), np.nan),
