@@ -44,7 +44,7 @@ from . import __version__
 from .config import SweepConfig, check_cases
 from .coupling import EMPTY as EMPTY_CODE
 from .database import Database
-from .enumerate import EMPTY, LoadingSpace, StoreInfo, build_space
+from .enumerate import EMPTY, LoadingSpace, StoreInfo, build_space, config_id
 from .build import code_fingerprint
 from .errors import InputError, SweepError
 
@@ -348,7 +348,7 @@ def _peak_rss_mb() -> float:
 
 
 # ------------------------------------------------------------------ run
-def _manifest(cfg: SweepConfig, db: Database, db_sha: str, cases, n_keep: int, count: int) -> dict:
+def _manifest(cfg: SweepConfig, db_sha: str, cases, n_keep: int, count: int) -> dict:
     return {
         "config_sha256": cfg.sha256,
         "database_sha256": db_sha,
@@ -389,19 +389,23 @@ def _prepare_parts(cfg: SweepConfig, manifest: dict, fresh: bool) -> None:
     os.replace(tmp, mfile)
 
 
-def _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, done: set):
-    from .results import part_is_valid
+def _part(cfg: SweepConfig, case: str, b: int) -> Path:
+    return _parts_dir(cfg) / case / f"part-{b:06d}.parquet"
 
+
+def _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, finished: set):
+    """One task per unfinished (batch, case); the space is enumerated once for
+    all cases and each batch's codes and IDs are made once."""
     for case in cases:
-        cdir = _parts_dir(cfg) / case
-        cdir.mkdir(parents=True, exist_ok=True)
-        for b, batch in enumerate(space.iter_batches(cfg.batch_size)):
-            part = cdir / f"part-{b:06d}.parquet"
-            if part.exists() and part_is_valid(part):
-                done.add(str(part))
-                continue
-            codes = np.column_stack([tables[s][batch[:, s]] for s in range(batch.shape[1])])
-            yield (str(db_path), db_sha, case, codes, space.config_ids(batch), n_keep, cfg.max_frequency_hz, str(part)), len(batch)
+        (_parts_dir(cfg) / case).mkdir(parents=True, exist_ok=True)
+    for b, batch in enumerate(space.iter_batches(cfg.batch_size)):
+        todo = [c for c in cases if _part(cfg, c, b) not in finished]
+        if not todo:
+            continue
+        codes = np.column_stack([tables[s][batch[:, s]] for s in range(batch.shape[1])])
+        ids = space.config_ids(batch)
+        for case in todo:
+            yield (str(db_path), db_sha, case, codes, ids, n_keep, cfg.max_frequency_hz, str(_part(cfg, case, b))), len(batch)
 
 
 def _worker_died(exc: BaseException) -> bool:
@@ -507,7 +511,7 @@ def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progres
     bar = tqdm(total=total, initial=initial, unit="config", desc="solving", file=sys.stderr, disable=not progress, mininterval=0.5, smoothing=0.1)
     try:
         for attempt in range(4):
-            pending = _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, set())
+            pending = _tasks(cfg, space, tables, cases, db_path, db_sha, n_keep, _finished_parts(cfg, cases, space.count()))
             try:
                 if cluster is not None:
                     for _part, n, _nfail, _secs, rss in _solve_on_cluster(cluster, pending):
@@ -536,29 +540,12 @@ def _solve_all(cfg, space, tables, cases, db_path, db_sha, n_keep, jobs, progres
         bar.close()
 
 
-def _finished_parts(cfg, cases, count: int) -> tuple[int, int]:
-    """(finished parts, their configuration-cases) already in the parts folder."""
+def _finished_parts(cfg, cases, count: int) -> set:
+    """The part files already finished (their Parquet footer reads)."""
     from .results import part_is_valid
 
-    parts = configs = 0
     nb = (count + cfg.batch_size - 1) // cfg.batch_size
-    for case in cases:
-        for b in range(nb):
-            p = _parts_dir(cfg) / case / f"part-{b:06d}.parquet"
-            if p.exists() and part_is_valid(p):
-                parts += 1
-                configs += min(cfg.batch_size, count - b * cfg.batch_size)
-    return parts, configs
-
-
-def _read_failed(parts: list[Path]) -> dict:
-    import pyarrow.parquet as pq
-
-    failed = {}
-    for p in parts:
-        md = pq.read_schema(p).metadata or {}
-        failed.update(json.loads(md.get(b"sweep.failed", b"{}")))
-    return failed
+    return {p for case in cases for b in range(nb) if (p := _part(cfg, case, b)).exists() and part_is_valid(p)}
 
 
 def _audit(cfg: SweepConfig, db: Database, space: LoadingSpace, cases, picked: dict, heaviest, n_keep: int, sample_size: int) -> tuple[list[dict], list[str]]:
@@ -584,7 +571,7 @@ def _audit(cfg: SweepConfig, db: Database, space: LoadingSpace, cases, picked: d
         for reason, L in loadings:
             L = {k: v for k, v in L.items() if v != EMPTY}
             missing = [v for v in L.values() if store_models.get(v) is None]
-            cid = _cid(L)
+            cid = config_id(L)
             if missing:
                 notes.append(f"{case} {cid}: store {missing[0]} has no FE model (measured data); not audited")
                 continue
@@ -600,12 +587,6 @@ def _audit(cfg: SweepConfig, db: Database, space: LoadingSpace, cases, picked: d
                     }
                 )
     return rows, notes
-
-
-def _cid(loading: dict) -> str:
-    from .enumerate import config_id
-
-    return config_id(loading)
 
 
 def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit: int | None = None, progress: bool = True, announce=print, scheduler: str | None = None) -> RunSummary:
@@ -642,35 +623,38 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
             where = f"{jobs} worker(s)"
         announce(f"{cfg.name}: {count} configurations x {len(cases)} cases ({', '.join(cases)}), {n_keep} modes each, {where}")
         log.info("%d configurations (raw %d) x cases %s", count, space.raw_count, list(cases))
-        t1 = time.perf_counter()
-        rng = np.random.default_rng(cfg.audit.seed)
-        sample = rng.choice(count, size=min(sample_size, count), replace=False) if count else np.zeros(0, dtype=np.int64)
-        enum = enumerate_to_parquet(space, out / "configurations.parquet", sample=sample)
         t2 = time.perf_counter()
-        manifest = _manifest(cfg, db, db_sha, cases, n_keep, count)
+        manifest = _manifest(cfg, db_sha, cases, n_keep, count)
         _prepare_parts(cfg, manifest, fresh)
         tables = _code_tables(space, db)
-        resumed_parts, resumed_configs = _finished_parts(cfg, cases, count)
+        finished = _finished_parts(cfg, cases, count)
+        resumed_parts = len(finished)
         if resumed_parts:
             announce(f"resuming: {resumed_parts} finished batch(es) kept from an earlier run")
             log.info("resuming: %d finished parts kept", resumed_parts)
+        resumed_configs = sum(min(cfg.batch_size, count - int(p.stem.split("-")[1]) * cfg.batch_size) for p in finished)
         solved, worker_rss = _solve_all(cfg, space, tables, cases, db.path, db_sha, n_keep, jobs, progress, count * len(cases), resumed_configs, cluster)
         t3 = time.perf_counter()
         nb = (count + cfg.batch_size - 1) // cfg.batch_size
-        parts = [_parts_dir(cfg) / case / f"part-{b:06d}.parquet" for case in cases for b in range(nb)]
+        parts = [_part(cfg, case, b) for case in cases for b in range(nb)]
         missing = [p for p in parts if not p.exists()]
         if missing:
             raise SweepError(f"{len(missing)} batch result(s) missing after the run (first: {missing[0]}); run the same command again")
-        rows = merge_parts(parts, out / "frequencies.parquet", frequency_schema())
-        status = {}
-        for case in cases:
-            for cid, msg in _read_failed([p for p in parts if p.parent.name == case]).items():
-                status.setdefault(cid, []).append(f"{case}: {msg}")
+        rows, metas = merge_parts(parts, out / "frequencies.parquet", frequency_schema())
+        status: dict = {}
+        for p, md in zip(parts, metas):
+            for cid, msg in json.loads(md.get(b"sweep.failed", b"{}")).items():
+                status.setdefault(cid, []).append(f"{p.parent.name}: {msg}")
         status = {cid: "failed (" + "; ".join(v) + ")" for cid, v in status.items()}
         if status:
             log.warning("%d configuration(s) failed; see the status column of configurations.parquet", len(status))
-        enumerate_to_parquet(space, out / "configurations.parquet", status=status)
         t4 = time.perf_counter()
+        # configurations.parquet once, with the status; the same pass picks the
+        # audit's seeded sample and the heaviest loading
+        rng = np.random.default_rng(cfg.audit.seed)
+        sample = rng.choice(count, size=min(sample_size, count), replace=False) if count else np.zeros(0, dtype=np.int64)
+        enum = enumerate_to_parquet(space, out / "configurations.parquet", sample=sample, status=status)
+        t1 = time.perf_counter()
         summary = RunSummary(out_dir=out, configurations=count, cases=tuple(cases), failed=status, solved_now=solved, resumed=resumed_parts)
         audit_rows, notes = _audit(cfg, db, space, cases, enum["sample"], enum["heaviest"], n_keep, sample_size)
         for n in notes:
@@ -687,7 +671,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
             if cfg.audit.mass_tolerance_percent is not None and summary.audit_worst_mass_percent is not None:
                 summary.audit_ok &= summary.audit_worst_mass_percent <= cfg.audit.mass_tolerance_percent
         summary.timings = {
-            "total_s": time.perf_counter() - t0, "enumerate_s": t2 - t1, "solve_s": t3 - t2, "merge_s": t4 - t3, "audit_s": t5 - t4,
+            "total_s": time.perf_counter() - t0, "solve_s": t3 - t2, "merge_s": t4 - t3, "enumerate_s": t1 - t4, "audit_s": t5 - t1,
         }
         solve_rate = solved / (t3 - t2) if solved and t3 > t2 else None
         info = {

@@ -214,16 +214,19 @@ def _unify(table: pa.Table, schema: pa.Schema) -> pa.Table:
     return table.cast(schema) if not table.schema.equals(schema, check_metadata=False) else table
 
 
-def merge_parts(parts: Iterable[Path], out: str | Path, schema: pa.Schema) -> int:
+def merge_parts(parts: Iterable[Path], out: str | Path, schema: pa.Schema) -> tuple[int, list[dict]]:
     """Concatenate part files, in the given order, into ``out`` (atomic).
-    Memory holds one part at a time."""
+    Memory holds one part at a time.  Returns (rows written, each part's
+    schema metadata), so that callers need not read the parts again."""
+    metas = []
     with StreamWriter(out, schema) as w:
         for p in parts:
             t = pq.read_table(p)
+            metas.append(dict(t.schema.metadata or {}))
             # dictionary columns: decode and re-encode against the common type
             t = pa.Table.from_arrays([c.combine_chunks() for c in t.columns], schema=t.schema)
             w.write(_unify(t, schema))
-        return w.rows
+        return w.rows, metas
 
 
 def read_table(path: str | Path) -> pa.Table:
