@@ -566,33 +566,39 @@ def build(recipe_path: str | Path, out: str | Path | None = None) -> Path:
     return path
 
 
-def is_stale(recipe_path: str | Path, db_path: str | Path | None = None) -> str | None:
-    """Why the database must be (re)built, or None when it is current: missing,
-    unreadable, another schema, or a recipe or source file whose content hash changed."""
-    recipe = load_recipe(recipe_path)
-    path = Path(db_path) if db_path else recipe.database_path
+def _open_current(recipe: Recipe, path: Path) -> tuple[Database | None, str | None]:
+    """(the opened database, None) when it is current, else (None, why it must
+    be (re)built): missing, unreadable, another schema, built by other sweep
+    code, or a recipe or source file whose content hash changed."""
     if not path.exists():
-        return f"{path} does not exist"
+        return None, f"{path} does not exist"
     try:
         db = Database.open(path)
     except DatabaseError as exc:
-        return str(exc).split(";")[0]
+        return None, str(exc).split(";")[0]
     rsha, src = _hashes(recipe)
     if db.meta.get("code_sha256") != code_fingerprint():
-        return f"{path} was built by another version of sweep's code"
+        return None, f"{path} was built by another version of sweep's code"
     if db.meta.get("recipe_sha256") != rsha:
-        return f"recipe {recipe.path} changed since {path} was built"
+        return None, f"recipe {recipe.path} changed since {path} was built"
     if db.meta.get("sources_sha256") != src:
         changed = sorted(k for k in set(src) | set(db.meta.get("sources_sha256", {})) if src.get(k) != db.meta["sources_sha256"].get(k))
-        return f"source file(s) {', '.join(changed)} changed since {path} was built"
-    return None
+        return None, f"source file(s) {', '.join(changed)} changed since {path} was built"
+    return db, None
 
 
-def ensure_database(recipe_path: str | Path, announce=print) -> Path:
-    """Build the recipe's database when it is missing or stale, saying so."""
+def is_stale(recipe_path: str | Path, db_path: str | Path | None = None) -> str | None:
+    """Why the database must be (re)built, or None when it is current."""
     recipe = load_recipe(recipe_path)
-    why = is_stale(recipe_path)
-    if why:
+    return _open_current(recipe, Path(db_path) if db_path else recipe.database_path)[1]
+
+
+def ensure_database(recipe_path: str | Path, announce=print) -> Database:
+    """The recipe's database, opened once; built first when it is missing or
+    stale, saying so."""
+    recipe = load_recipe(recipe_path)
+    db, why = _open_current(recipe, recipe.database_path)
+    if db is None:
         announce(f"building {recipe.database_path}: {why}")
-        build(recipe_path)
-    return recipe.database_path
+        db = Database.open(build(recipe_path))
+    return db

@@ -96,8 +96,7 @@ def prepare(cfg: SweepConfig, announce=print) -> tuple[Database, LoadingSpace, t
     """Database (built if missing or stale), loading space and cases."""
     from .build import ensure_database
 
-    db_path = ensure_database(cfg.database, announce)
-    db = Database.open(db_path)
+    db = ensure_database(cfg.database, announce)
     cases = check_cases(cfg, db.case_names)
     catalogue = {s.name: StoreInfo(name=s.name, family=s.family, mass_kg=float(s.mass), kind=s.kind) for s in db.stores}
     kinds = {s.name: s.kind for s in db.stations}
