@@ -28,7 +28,7 @@ from .errors import DatabaseError, InputError, ModelError
 from .fem.boundary import half_model_conditions
 from .fem.elements import concentrated_mass_matrix, skew
 from .fem.model import FEModel
-from .modal import RIGID_TOL_HZ, aircraft_modes, fictitious_mass_for, reduce_store, rigid_properties, rigid_store_model
+from .modal import RIGID_TOL_HZ, aircraft_modes, constraint_modes, fictitious_mass_for, reduce_store, rigid_properties, rigid_store_model
 from .recipe import Recipe, StationSpec, StoreSpec, load_recipe
 from .tomlio import file_sha256, suggest
 
@@ -42,14 +42,13 @@ def _read_csv(path: Path, columns: tuple, key: str) -> list[dict]:
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.DictReader(fh))
-            header = fh and rows and list(rows[0].keys())
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"cannot be read as CSV ({exc})", file=str(path), key=key) from None
     if not rows:
         raise InputError("no rows", file=str(path), key=key)
     missing = [c for c in columns if c not in rows[0]]
     if missing:
-        raise InputError(f"header must have column(s) {', '.join(columns)}; missing {', '.join(missing)} (found {header})", file=str(path), key=key)
+        raise InputError(f"header must have column(s) {', '.join(columns)}; missing {', '.join(missing)} (found {list(rows[0])})", file=str(path), key=key)
     return rows
 
 
@@ -167,8 +166,6 @@ def _stations(recipe: Recipe, fe: FEModel | None, fighter) -> list[Station]:
                     # two-point interface), not a mean over DOFs
                     grids = list(dict.fromkeys(g for g, _ in spec.interface))
                     attach = tuple(np.mean([fe.xyz(g) for g in grids], axis=0))
-                    if spec.name in builtin and tuple(builtin[spec.name].interface) == tuple(spec.interface):
-                        attach = tuple(builtin[spec.name].attach)
                 if pts is None:
                     pts = tuple(map(tuple, xyz - np.asarray(attach)))
             elif fe is not None:
@@ -242,20 +239,18 @@ def _matrix_store(spec: StoreSpec, kind: str, stations, recipe: Recipe) -> Store
     rest = np.setdiff1d(np.arange(fe.size), first)
     order = np.concatenate([first, rest])
     K, M, dofs = K[np.ix_(order, order)], M[np.ix_(order, order)], dofs[order]
-    station_pts, comps = _geometry_for_kind(stations, kind, spec.name, spec.key, recipe) if grids is None else (None, None)
     comps_store = tuple(int(c) for _, c in p["interface"])
     if grids is not None:
         # store geometry relative to the station reference point: the store's grids are
         # given in its own axes, parallel to the aircraft's, with the origin at the
         # station reference point
-        rel = fe
-        U = rel.rigid_body_vectors((0.0, 0.0, 0.0))[order]
+        U = fe.rigid_body_vectors((0.0, 0.0, 0.0))[order]
         pts = np.array([fe.xyz(g) for g, _ in p["interface"]])
     else:
         # no geometry: rigid motions from the station geometry and Psi_RB
+        station_pts, _ = _geometry_for_kind(stations, kind, spec.name, spec.key, recipe)
         T = interface_transform(station_pts, comps_store)
-        psi_rb = -np.linalg.solve(K[6:, 6:], K[6:, :6]) if K.shape[0] > 6 else np.zeros((0, 6))
-        U = np.vstack([np.eye(6), psi_rb]) @ T
+        U = np.vstack([np.eye(6), constraint_modes(K, f"store '{spec.name}'")]) @ T
         pts = station_pts
     out_grids = p.get("output_grids") or sorted(set(int(g) for g in dofs[:, 0]))
     pos = {(int(g), int(c)): i for i, (g, c) in enumerate(dofs)}

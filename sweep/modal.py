@@ -25,6 +25,7 @@ __all__ = [
     "rigid_properties",
     "fictitious_mass_for",
     "sparse_lowest_modes",
+    "constraint_modes",
     "store_mode_names",
 ]
 
@@ -287,6 +288,28 @@ def store_mode_names(store: StoreModel, psi_full: np.ndarray) -> tuple:
     return tuple(out)
 
 
+def constraint_modes(K: np.ndarray, name: str) -> np.ndarray:
+    """Psi_RB = -K_BB^-1 K_BI (nB x 6): the store's response to unit interface
+    motions with its other DOFs free of load (Eq. 7 with Psi_RB at the
+    interface = I).  ModelError naming the store when K_BB is singular, i.e.
+    the six interface coordinates leave a mechanism."""
+    nb = K.shape[0] - 6
+    if nb == 0:
+        return np.zeros((0, 6))
+    KBB, KBI = K[6:, 6:], K[6:, :6]
+    try:
+        cho = sl.cho_factor(KBB)
+    except np.linalg.LinAlgError:
+        w = np.linalg.eigvalsh(KBB)
+        kscale = max(np.abs(K).max(), 1e-300)
+        raise ModelError(
+            f"{name}: clamped at its six interface DOFs it still moves freely (K_BB has "
+            f"{int(np.sum(w < 1e-10 * kscale))} zero or negative eigenvalues, smallest {w[0]:.4g}); "
+            f"the connection is not statically determinate"
+        ) from None
+    return -sl.cho_solve(cho, KBI)
+
+
 def reduce_store(
     store: StoreModel,
     n_modes: int | None = None,
@@ -330,19 +353,7 @@ def reduce_store(
     KII, KIB, KBB = K[:6, :6], K[:6, 6:], K[6:, 6:]
     MII, MIB, MBB = M[:6, :6], M[:6, 6:], M[6:, 6:]
     kscale = max(np.abs(K).max(), 1e-300)
-    if nb:
-        try:
-            cho = sl.cho_factor(KBB)
-        except np.linalg.LinAlgError:
-            w = np.linalg.eigvalsh(KBB)
-            raise ModelError(
-                f"{name}: clamped at its six interface DOFs it still moves freely (K_BB has "
-                f"{int(np.sum(w < 1e-10 * kscale))} zero or negative eigenvalues, smallest {w[0]:.4g}); "
-                f"the connection is not statically determinate"
-            ) from None
-        psi_rb = -sl.cho_solve(cho, KIB.T)
-    else:
-        psi_rb = np.zeros((0, 6))
+    psi_rb = constraint_modes(K, name)
     select = None
     if max_frequency_hz is not None and nb and store.n_modes > 0:
         # count the clamped modes below the cutoff (eigenvalues only)
