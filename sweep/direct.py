@@ -18,6 +18,7 @@ from scipy.optimize import linear_sum_assignment
 
 from .entities import Station, StoreModel
 from .errors import ModelError
+from .fem.elements import skew
 from .fem.model import FEModel
 from .modal import RIGID_TOL_HZ, sparse_lowest_modes
 
@@ -146,8 +147,6 @@ def rigid_vectors(direct: DirectModel, model: FEModel, stations: list[Station], 
         store = direct.stores[name]
         # store vectors are about the station reference point a: shift to origin
         a = np.asarray(by_name[name].attach, dtype=float) - origin
-        from .fem.elements import skew
-
         # motion about origin q -> about a: t_a = t + theta x a = t - skew(a) theta
         shift = np.eye(6)
         shift[:3, 3:] = -skew(a)

@@ -16,6 +16,7 @@ import scipy.sparse.linalg as spla
 from .checks import check_finite, check_structural_pair, check_symmetric
 from .entities import RIGID_NAMES, AircraftModes, ReducedStore, Station, StoreModel, interface_transform
 from .errors import ModelError
+from .fem.elements import concentrated_mass_matrix, skew
 from .fem.model import FEModel
 
 __all__ = [
@@ -244,8 +245,6 @@ def rigid_properties(m_rigid: np.ndarray) -> tuple[float, np.ndarray, np.ndarray
         raise ModelError(f"rigid-body mass {m:.6g} kg is not positive")
     S = m_rigid[3:, :3] / m  # = [r x]
     r = np.array([S[2, 1], S[0, 2], S[1, 0]])
-    from .fem.elements import skew
-
     Rx = skew(r)
     J = m_rigid[3:, 3:] + m * Rx @ Rx
     return m, r, 0.5 * (J + J.T)
@@ -262,21 +261,19 @@ def store_mode_names(store: StoreModel, psi_full: np.ndarray) -> tuple:
     if store.mode_names is not None:
         return tuple(store.mode_names[: psi_full.shape[1]])
     U = store.rigid_vectors
-    Mm = store.M
+    MU = store.M @ U
+    A = U.T @ MU  # rigid-body mass in the unit motions
     names = []
     for j in range(psi_full.shape[1]):
         v = psi_full[:, j]
         # mass-weighted least-squares rigid fit: (U^T M U) q = U^T M v
-        A = U.T @ Mm @ U
-        q = np.linalg.lstsq(A, U.T @ Mm @ v, rcond=None)[0]
-        fit = U @ q
-        share = (fit @ Mm @ fit) / max(v @ Mm @ v, 1e-300)
+        q = np.linalg.lstsq(A, MU.T @ v, rcond=None)[0]
+        share = (q @ A @ q) / max(v @ store.M @ v, 1e-300)
         if share < 0.5:
             names.append("elastic")
             continue
-        # energy of each rigid component alone
-        e = np.array([(U[:, k] * q[k]) @ Mm @ (U[:, k] * q[k]) for k in range(6)])
-        k = int(np.argmax(e))
+        # kinetic energy of each rigid component alone: q_k^2 (U^T M U)_kk
+        k = int(np.argmax(q**2 * np.diag(A)))
         names.append(("fore-aft", "lateral", "vertical", "roll", "pitch", "yaw")[k])
     out = []
     for nm in names:
@@ -470,8 +467,6 @@ def rigid_store_model(
     by :func:`reduce_store`, it gives m_R = T^-T M_O T^-1 (Eq. 15 for a rigid
     body), three clamped pylon modes and their m_RB (Eq. 14).
     """
-    from .fem.elements import concentrated_mass_matrix, skew
-
     cg = np.asarray(cg, dtype=float)
     J = np.asarray(inertia, dtype=float)
     if not np.isfinite(mass) or mass <= 0:
