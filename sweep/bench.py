@@ -245,12 +245,14 @@ def main(argv=None) -> int:
     p.add_argument("--sweep-repeats", type=int, nargs="*", default=[3, 1], help="repeats per sweep config")
     p.add_argument("--skip-coupling", action="store_true")
     a = p.parse_args(argv)
-    default = a.configs == 2000 and a.repeats == 5
+    import sys
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    command = "make bench" if args in ([], ["--write", "BENCHMARKS.md"]) else "python -m sweep.bench " + " ".join(args)
     if not a.skip_coupling:
         with threadpool_limits(limits=1):
             res = coupling_benchmark(configs=a.configs, repeats=a.repeats)
             res["blas"] = _blas()
-        command = "make bench" if default else f"python -m sweep.bench --configs {a.configs} --repeats {a.repeats}"
         text = _markdown(res, command)
         print(text)
         if a.write:
@@ -258,18 +260,11 @@ def main(argv=None) -> int:
     if a.sweeps:
         reps = list(a.sweep_repeats) + [1] * (len(a.sweeps) - len(a.sweep_repeats))
         results = [sweep_benchmark(c, repeats=r) for c, r in zip(a.sweeps, reps)]
-        command = "make bench" if default and a.sweeps == p.get_default("sweeps") else "python -m sweep.bench " + " ".join(sys_argv_or(argv))
         text = _sweep_markdown(results, command)
         print(text)
         if a.write:
             _replace_section(Path(a.write), "## Sweep end to end", text)
     return 0
-
-
-def sys_argv_or(argv):
-    import sys
-
-    return list(argv) if argv is not None else sys.argv[1:]
 
 
 def _replace_section(path: Path, heading: str, text: str) -> None:

@@ -47,12 +47,9 @@ def _enumerate(a) -> int:
     print(f"{cfg.name}: {n} configurations (of {space.raw_count} raw combinations)")
     for c in cases:
         print(f"  {c}: {n} configurations")
-    shown = 0
-    for batch in space.iter_batches(min(n, 5) or 1):
-        for cid, L, m in zip(space.config_ids(batch), space.names(batch), space.masses(batch)):
-            print(f"  {cid}  {m:7.1f} kg  " + ", ".join(f"{k}={v}" for k, v in L.items()))
-            shown += 1
-        break
+    first = next(space.iter_batches(min(n, 5) or 1))  # a few examples
+    for cid, L, m in zip(space.config_ids(first), space.names(first), space.masses(first)):
+        print(f"  {cid}  {m:7.1f} kg  " + ", ".join(f"{k}={v}" for k, v in L.items()))
     print(f"wrote {out}")
     return 0
 

@@ -14,7 +14,7 @@ import pandas as pd
 
 from .audit import compare_with_direct
 from .coupling import Coupler
-from .examples.builtin import DEFAULT_MODES, DEFAULT_MULTIPLIER, example_case
+from .examples.builtin import DEFAULT_MULTIPLIER, example_case
 
 __all__ = ["STUDY_LOADINGS", "run_case", "multiplier_study", "modes_study", "worst"]
 
@@ -75,5 +75,3 @@ def worst(table: pd.DataFrame, by: str) -> pd.DataFrame:
         .reset_index()
     )
 
-
-DEFAULTS = {"n_modes": DEFAULT_MODES, "multiplier": DEFAULT_MULTIPLIER}
