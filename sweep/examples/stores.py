@@ -219,39 +219,24 @@ def _tank(fraction: float) -> StoreModel:
     )
 
 
-def _mk84() -> StoreModel:
-    return _pylon_store(
-        "mk84", "mk84", "Mk 84 2,000-lb general-purpose bomb on a wing pylon",
-        Body(length=3.28, diameter=0.458, shell_mass=300.0, contents_mass=625.0, contents_span=(0.15, 0.8), EI=8.0e6, x_centre=0.1, n_el=12),
-        BOMB_PYLON,
-    )
+#: bombs on the bomb rack: name -> (description, body).  GBU-12: Mk 82 body with
+#: a guidance kit forward and a folding wing aft (longer, mass forward);
+#: GBU-31: Mk 84 body with a heavier GPS tail kit.
+_BOMBS = {
+    "mk84": ("Mk 84 2,000-lb general-purpose bomb on a wing pylon",
+             Body(length=3.28, diameter=0.458, shell_mass=300.0, contents_mass=625.0, contents_span=(0.15, 0.8), EI=8.0e6, x_centre=0.1, n_el=12)),
+    "gbu31": ("GBU-31 class GPS-guided 2,000-lb bomb on a wing pylon",
+              Body(length=3.88, diameter=0.458, shell_mass=330.0, contents_mass=605.0, contents_span=(0.1, 0.7), EI=8.0e6, x_centre=0.3, n_el=14)),
+    "mk82": ("Mk 82 500-lb general-purpose bomb on a wing pylon",
+             Body(length=2.21, diameter=0.273, shell_mass=90.0, contents_mass=151.0, contents_span=(0.15, 0.8), EI=2.5e6, x_centre=0.1, n_el=10)),
+    "gbu12": ("GBU-12 class laser-guided 500-lb bomb on a wing pylon",
+              Body(length=3.27, diameter=0.273, shell_mass=105.0, contents_mass=123.0, contents_span=(0.05, 0.6), EI=2.5e6, x_centre=-0.2, n_el=12)),
+}
 
 
-def _mk82() -> StoreModel:
-    return _pylon_store(
-        "mk82", "mk82", "Mk 82 500-lb general-purpose bomb on a wing pylon",
-        Body(length=2.21, diameter=0.273, shell_mass=90.0, contents_mass=151.0, contents_span=(0.15, 0.8), EI=2.5e6, x_centre=0.1, n_el=10),
-        BOMB_PYLON,
-    )
-
-
-def _gbu12() -> StoreModel:
-    """Laser-guided 500-lb class bomb: Mk 82 body with a guidance kit forward
-    and a folding wing aft (longer, mass moved forward)."""
-    return _pylon_store(
-        "gbu12", "gbu12", "GBU-12 class laser-guided 500-lb bomb on a wing pylon",
-        Body(length=3.27, diameter=0.273, shell_mass=105.0, contents_mass=123.0, contents_span=(0.05, 0.6), EI=2.5e6, x_centre=-0.2, n_el=12),
-        BOMB_PYLON,
-    )
-
-
-def _gbu31() -> StoreModel:
-    """2,000-lb class bomb with a GPS tail kit (Mk 84 body, heavier tail)."""
-    return _pylon_store(
-        "gbu31", "gbu31", "GBU-31 class GPS-guided 2,000-lb bomb on a wing pylon",
-        Body(length=3.88, diameter=0.458, shell_mass=330.0, contents_mass=605.0, contents_span=(0.1, 0.7), EI=8.0e6, x_centre=0.3, n_el=14),
-        BOMB_PYLON,
-    )
+def _bomb(name: str) -> StoreModel:
+    description, body = _BOMBS[name]
+    return _pylon_store(name, name, description, body, BOMB_PYLON)
 
 
 def _ter_mk82x3() -> StoreModel:
@@ -387,7 +372,7 @@ def _jammer_pod() -> StoreModel:
 def _catalogue() -> tuple:
     return (
         _tank(1.0), _tank(0.75), _tank(0.5), _tank(0.25), _tank(0.0),
-        _mk84(), _gbu31(), _mk82(), _gbu12(), _ter_mk82x3(),
+        *(_bomb(b) for b in _BOMBS), _ter_mk82x3(),
         _aim120("pylon"), _aim120("tip-rail"), _aim9("tip-rail"), _aim9("pylon"),
         _targeting_pod(), _jammer_pod(),
     )
