@@ -94,9 +94,8 @@ def test_store_with_redundant_connection_is_named():
 def test_store_with_a_mechanism_is_named():
     """Interface coordinates that leave a rigid motion free."""
     pod = builtin_store_models()["tgp"]
-    K = pod.K.copy()
-    # cut the pod's roll connection: zero every stiffness term of one body DOF pair
-    bad = dataclasses.replace(pod, K=np.zeros_like(K))
+    # a pod with no stiffness at all: clamping its interface holds nothing else
+    bad = dataclasses.replace(pod, K=np.zeros_like(pod.K))
     with pytest.raises(ModelError, match=r"store 'tgp': clamped at its six interface DOFs it still moves freely"):
         reduce_store(bad)
 

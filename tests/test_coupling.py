@@ -141,8 +141,13 @@ def test_coupled_rigid_modes_are_zero_and_aircraft_rigid_modes_exact(sym, sym_co
     assert sym.modes.labels[:3] == ("rigid fore-aft", "rigid plunge", "rigid pitch")
     sol = sym_coupler.solve(FULLY_LOADED)
     assert np.all(sol.omega[:3] == 0.0)
-    # K_c annihilates them: they carry no strain energy
-    assert np.abs(sol.K * sol.X[:, 0]).max() == 0.0
+    # recovered to the output translations they are rigid motions of the
+    # aircraft: fitted exactly by the geometric rigid-body vectors of those DOFs
+    uA, _ = sym_coupler.recover_output(sol)
+    R = sym.model.rigid_body_vectors()[sym.model.indices(sym.output_dofs)][:, [0, 2, 4]]  # fore-aft, plunge, pitch
+    for j in range(3):
+        q, *_ = np.linalg.lstsq(R, uA[:, j], rcond=None)
+        assert np.abs(R @ q - uA[:, j]).max() < 1e-9 * np.abs(uA[:, j]).max()
 
 
 def test_empty_station_code_and_bad_pairs(sym_coupler):
