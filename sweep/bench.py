@@ -195,13 +195,16 @@ def _sweep_markdown(results: list[dict], command: str) -> str:
                    "coupled size the stacked eigensolution (cheaper than dsygvd) is about 60 % of a configuration's cost; the rest is "
                    "assembly, unit-maximum-displacement recovery, energies, MAC labels, Parquet parts, and the main process sharing "
                    "the 2 cores with the workers.  The 10^4 sweep also pays the workers' start-up (about 1 s).")
-    lines += [
-        "",
-        verdict,
-        "Peak memory: the enumeration streams, parts are written per batch and merged one at a time;",
-        "from 10^4 to 10^6 configurations (120 times more) the main process grows about 1.4 times, the workers not at all.",
-        "",
-    ]
+    lines += ["", verdict]
+    if len(results) > 1:
+        lo, hi = min(results, key=lambda r: r["configurations"]), max(results, key=lambda r: r["configurations"])
+        lines.append(
+            "Peak memory: the enumeration streams, parts are written per batch and merged one at a time; from "
+            f"{lo['configurations']} to {hi['configurations']} configurations ({hi['configurations'] / lo['configurations']:.0f} times more) "
+            f"the main process grows {hi['peak_rss_main_mb'] / lo['peak_rss_main_mb']:.2f} times, the largest worker "
+            f"{hi['peak_rss_worker_mb'] / lo['peak_rss_worker_mb']:.2f} times."
+        )
+    lines.append("")
     return "\n".join(lines)
 
 
@@ -276,9 +279,9 @@ def _replace_section(path: Path, heading: str, text: str) -> None:
     else:
         nxt = old.find("\n## ", start + len(heading))
         new = old[:start] + text + (old[nxt + 1 :] if nxt >= 0 else "")
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(new)
-    tmp.replace(path)
+    from .atomic import write_text
+
+    write_text(path, new)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ interrupted or failed build never leaves a half file under the real name.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import __version__
+from .atomic import atomic_path
 from .entities import AircraftModes, ReducedStore, Station, StoreModel
 from .errors import DatabaseError
 from .fem.model import FEModel
@@ -123,65 +123,59 @@ def write_database(path: str | Path, content: DatabaseContent) -> Path:
     """Write ``content`` to ``path`` atomically (temporary file, then rename)."""
     h5py = _h5()
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w", track_order=True) as h:
-            h.attrs["schema_version"] = SCHEMA_VERSION
-            h.attrs["tool"] = "sweep"
-            h.attrs["tool_version"] = __version__
-            h.attrs["name"] = content.name
-            h.attrs["recipe_text"] = content.recipe_text
-            h.attrs["recipe_sha256"] = content.recipe_sha256
-            h.attrs["sources_sha256"] = json.dumps(content.sources, sort_keys=True)
-            h.attrs["source_kind"] = content.source_kind
-            h.attrs["code_sha256"] = content.code_sha256
-            h.attrs["reference"] = "M. Karpel, J. Aircraft 25(8), 1988: fictitious-mass coupling"
-            st = h.create_group("stations")
-            stations = list(content.stations)
-            _strings(st, "names", [s.name for s in stations])
-            _strings(st, "kinds", [s.kind for s in stations])
-            _ds(st, "interface", np.array([s.interface for s in stations], dtype=np.int64).reshape(len(stations), 6, 2), "(grid, component)")
-            _ds(st, "attach", np.array([s.attach for s in stations], dtype=float).reshape(len(stations), 3), "m")
-            pts = np.array([np.zeros((6, 3)) if s.interface_points is None else np.asarray(s.interface_points) for s in stations]).reshape(len(stations), 6, 3)
-            _ds(st, "interface_points", pts, "m, from the station reference point")
-            _ds(st, "fictitious_mass_multiplier", np.array([s.fictitious_mass_multiplier for s in stations], dtype=float), "1")
-            cases = h.create_group("cases", track_order=True)
-            for name, c in content.cases.items():
-                g = cases.create_group(name, track_order=True)
-                m = c.modes
-                g.attrs["n_rigid"] = int(m.n_rigid)
-                _ds(g, "frequency_hz", m.omega / (2 * np.pi), "Hz", equation="Eq. 1 (with fictitious masses)")
-                _ds(g, "generalized_mass", m.gen_mass, "1 (mass-normalised: Psi^T (M + M_F) Psi)", equation="Eq. 2")
-                _strings(g, "labels", m.labels)
-                _ds(g, "psi_interface", m.psi_interface, "m or rad per unit modal coordinate (station, interface coordinate, mode)")
-                _ds(g, "fictitious_mass", m.fictitious_mass, "kg, kg*m, kg*m^2 (interface coordinates)", equation="M_F of Eq. 1")
-                _ds(g, "psi_output", m.psi_output, "m per unit modal coordinate")
-                _ds(g, "output_dofs", m.output_dofs.astype(np.int64), "(grid, component)")
-                _ds(g, "rigid_origin", np.asarray(m.rigid_origin, dtype=float), "m")
-                if m.rigid_motion is not None:
-                    _ds(g, "rigid_motion", m.rigid_motion, "unit motions (m, rad) about rigid_origin per rigid mode")
-                _ds(g, "fixed", np.asarray(c.fixed, dtype=np.int64).reshape(-1, 2), "(grid, component)")
-                cl = g.create_group("clean")
-                _ds(cl, "frequency_hz", c.clean_frequency_hz, "Hz", equation="Eq. 18 with every station empty")
-                _ds(cl, "shapes", c.clean_shapes, "modal coordinates xi_A per clean mode (mass-normalised)")
-                _strings(cl, "labels", c.clean_labels)
-            sg = h.create_group("stores", track_order=True)
-            for s in content.stores:
-                _write_store(sg.create_group(s.name), s)
-            if content.fe is not None:
-                a = h.create_group("aircraft")
-                fe = content.fe
-                a.attrs["name"] = fe.name
-                _sparse(a, "K", fe.K, "N/m, N*m/rad")
-                _sparse(a, "M", fe.M, "kg, kg*m, kg*m^2")
-                _ds(a, "dofs", fe.dofs.astype(np.int64), "(grid, component)")
-                _ds(a, "grid_ids", fe.grid_ids.astype(np.int64), "-")
-                _ds(a, "grid_xyz", fe.grid_xyz, "m")
-            _strings(h, "warnings", content.warnings)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, h5py.File(tmp, "w", track_order=True) as h:
+        h.attrs["schema_version"] = SCHEMA_VERSION
+        h.attrs["tool"] = "sweep"
+        h.attrs["tool_version"] = __version__
+        h.attrs["name"] = content.name
+        h.attrs["recipe_text"] = content.recipe_text
+        h.attrs["recipe_sha256"] = content.recipe_sha256
+        h.attrs["sources_sha256"] = json.dumps(content.sources, sort_keys=True)
+        h.attrs["source_kind"] = content.source_kind
+        h.attrs["code_sha256"] = content.code_sha256
+        h.attrs["reference"] = "M. Karpel, J. Aircraft 25(8), 1988: fictitious-mass coupling"
+        st = h.create_group("stations")
+        stations = list(content.stations)
+        _strings(st, "names", [s.name for s in stations])
+        _strings(st, "kinds", [s.kind for s in stations])
+        _ds(st, "interface", np.array([s.interface for s in stations], dtype=np.int64).reshape(len(stations), 6, 2), "(grid, component)")
+        _ds(st, "attach", np.array([s.attach for s in stations], dtype=float).reshape(len(stations), 3), "m")
+        pts = np.array([np.zeros((6, 3)) if s.interface_points is None else np.asarray(s.interface_points) for s in stations]).reshape(len(stations), 6, 3)
+        _ds(st, "interface_points", pts, "m, from the station reference point")
+        _ds(st, "fictitious_mass_multiplier", np.array([s.fictitious_mass_multiplier for s in stations], dtype=float), "1")
+        cases = h.create_group("cases", track_order=True)
+        for name, c in content.cases.items():
+            g = cases.create_group(name, track_order=True)
+            m = c.modes
+            g.attrs["n_rigid"] = int(m.n_rigid)
+            _ds(g, "frequency_hz", m.omega / (2 * np.pi), "Hz", equation="Eq. 1 (with fictitious masses)")
+            _ds(g, "generalized_mass", m.gen_mass, "1 (mass-normalised: Psi^T (M + M_F) Psi)", equation="Eq. 2")
+            _strings(g, "labels", m.labels)
+            _ds(g, "psi_interface", m.psi_interface, "m or rad per unit modal coordinate (station, interface coordinate, mode)")
+            _ds(g, "fictitious_mass", m.fictitious_mass, "kg, kg*m, kg*m^2 (interface coordinates)", equation="M_F of Eq. 1")
+            _ds(g, "psi_output", m.psi_output, "m per unit modal coordinate")
+            _ds(g, "output_dofs", m.output_dofs.astype(np.int64), "(grid, component)")
+            _ds(g, "rigid_origin", np.asarray(m.rigid_origin, dtype=float), "m")
+            if m.rigid_motion is not None:
+                _ds(g, "rigid_motion", m.rigid_motion, "unit motions (m, rad) about rigid_origin per rigid mode")
+            _ds(g, "fixed", np.asarray(c.fixed, dtype=np.int64).reshape(-1, 2), "(grid, component)")
+            cl = g.create_group("clean")
+            _ds(cl, "frequency_hz", c.clean_frequency_hz, "Hz", equation="Eq. 18 with every station empty")
+            _ds(cl, "shapes", c.clean_shapes, "modal coordinates xi_A per clean mode (mass-normalised)")
+            _strings(cl, "labels", c.clean_labels)
+        sg = h.create_group("stores", track_order=True)
+        for s in content.stores:
+            _write_store(sg.create_group(s.name), s)
+        if content.fe is not None:
+            a = h.create_group("aircraft")
+            fe = content.fe
+            a.attrs["name"] = fe.name
+            _sparse(a, "K", fe.K, "N/m, N*m/rad")
+            _sparse(a, "M", fe.M, "kg, kg*m, kg*m^2")
+            _ds(a, "dofs", fe.dofs.astype(np.int64), "(grid, component)")
+            _ds(a, "grid_ids", fe.grid_ids.astype(np.int64), "-")
+            _ds(a, "grid_xyz", fe.grid_xyz, "m")
+        _strings(h, "warnings", content.warnings)
     return path
 
 
@@ -364,6 +358,14 @@ class Database:
             return None
         fixed = [tuple(int(x) for x in p) for p in self._case(case)["fixed"]]
         return fe.constrain(fixed) if fixed else fe
+
+    def without_fe(self) -> "Database":
+        """The same database without the FE matrices (aircraft K, M and the
+        stores' models): what the coupling needs, a fraction of the size."""
+        from dataclasses import replace
+
+        stores = [replace(s, model=None) for s in self._h["stores"]]
+        return replace(self, _h={"cases": self._h["cases"], "stores": stores, "fe": None})
 
     def coupler(self, case: str):
         from .coupling import Coupler

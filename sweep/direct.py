@@ -84,8 +84,9 @@ def assemble_direct(
     """
     NA = model.size
     by_name = {s.name: s for s in stations}
-    rows_k, cols_k, vals_k = [model.K.tocoo().row], [model.K.tocoo().col], [model.K.tocoo().data]
-    rows_m, cols_m, vals_m = [model.M.tocoo().row], [model.M.tocoo().col], [model.M.tocoo().data]
+    Kc, Mc = model.K.tocoo(), model.M.tocoo()
+    rows_k, cols_k, vals_k = [Kc.row], [Kc.col], [Kc.data]
+    rows_m, cols_m, vals_m = [Mc.row], [Mc.col], [Mc.data]
     out_blocks = []
     nO = len(output_dofs)
     out_rows = np.arange(nO)

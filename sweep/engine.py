@@ -35,7 +35,7 @@ import logging
 import os
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,7 @@ from .config import SweepConfig, check_cases
 from .coupling import EMPTY as EMPTY_CODE
 from .database import Database
 from .enumerate import EMPTY, LoadingSpace, StoreInfo, build_space, config_id
+from .atomic import write_bytes, write_text
 from .build import code_fingerprint
 from .errors import InputError, SweepError
 
@@ -218,8 +219,7 @@ class ShippedDatabase:
     def __init__(self, db: Database, db_sha: str):
         self.db_sha = db_sha
         self.environment = _environment()
-        stores = [replace(s, model=None) for s in db.stores]
-        self.db = replace(db, _h={"cases": db._h["cases"], "stores": stores, "fe": None})
+        self.db = db.without_fe()
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -302,8 +302,7 @@ def cluster_solve(db_sha: str, case: str, batch: tuple, n_keep: int, fmax: float
     keeps that work off the client).  ``batch`` is (codes, config ids).
 
     Returns (part, configurations, failed, seconds, peak RSS in MB, bytes)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    from .results import parquet_bytes
 
     codes, ids = batch
     t0 = time.perf_counter()
@@ -312,23 +311,14 @@ def cluster_solve(db_sha: str, case: str, batch: tuple, n_keep: int, fmax: float
         raise SweepError(f"cluster worker {_worker_name()}: database {db_sha[:12]} was not shipped to it (is it connected to another scheduler?)")
     cp = shipped.coupler(case)
     table, nfail = _solve_table(cp, case, codes, ids, n_keep, fmax)
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd")  # as results.write_table
     _CLUSTER_STATS["batches"] += 1
-    return part, len(ids), nfail, time.perf_counter() - t0, _peak_rss_mb(), sink.getvalue().to_pybytes()
+    return part, len(ids), nfail, time.perf_counter() - t0, _peak_rss_mb(), parquet_bytes(table)
 
 
 def _write_part(data: bytes, part: str) -> None:
     """Write a part file that a cluster worker encoded, atomically (the
     temporary name is the one _prepare_parts clears after a kill)."""
-    path = Path(part)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    write_bytes(part, data)
 
 
 def _cluster_stats(reset: bool = False) -> dict:
@@ -383,9 +373,7 @@ def _prepare_parts(cfg: SweepConfig, manifest: dict, fresh: bool) -> None:
     pdir.mkdir(parents=True, exist_ok=True)
     for tmp in pdir.rglob(".*.tmp-*"):
         tmp.unlink(missing_ok=True)  # left by a killed worker
-    tmp = mfile.with_name(".manifest.json.tmp")
-    tmp.write_text(json.dumps(manifest, indent=1))
-    os.replace(tmp, mfile)
+    write_text(mfile, json.dumps(manifest, indent=1))
 
 
 def _part(cfg: SweepConfig, case: str, b: int) -> Path:
@@ -693,9 +681,7 @@ def run(cfg: SweepConfig, *, jobs: int | None = None, fresh: bool = False, audit
             "database_warnings": db.warnings,
             "peak_rss_mb": {"main": _peak_rss_mb(), "worker": worker_rss},
         }
-        tmp = out / ".run.json.tmp"
-        tmp.write_text(json.dumps(info, indent=1, default=float))
-        os.replace(tmp, out / "run.json")
+        write_text(out / "run.json", json.dumps(info, indent=1, default=float))
         log.info("done: %d rows, %d failed, audit worst %.4f %% (tolerance %.4f %%)", rows, len(status), summary.audit_worst_percent or 0.0, cfg.audit.tolerance_percent)
         return summary
     finally:

@@ -17,7 +17,6 @@ import base64
 import html
 import io
 import json
-import os
 import re
 import time
 from pathlib import Path
@@ -366,13 +365,9 @@ def _audit_html(page: _Page, a: pd.DataFrame | None, info: dict) -> str:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    from .atomic import write_text
+
+    write_text(path, text)
 
 
 def write_report(cfg, *, figures: str | Path | None = None) -> Path:

@@ -19,6 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from . import __version__
+from .atomic import atomic_path, temporary_name
 
 __all__ = [
     "FREQUENCY_UNITS",
@@ -152,22 +153,22 @@ def audit_table(rows: list[dict]) -> pa.Table:
     return pa.Table.from_pydict(cols, schema=schema)
 
 
-def _tmp(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+COMPRESSION = "zstd"
 
 
 def write_table(table: pa.Table, path: str | Path) -> Path:
     """Write one Parquet file atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp(path)
-    try:
-        pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, compression=COMPRESSION)
+    return Path(path)
+
+
+def parquet_bytes(table: pa.Table) -> bytes:
+    """The bytes of the Parquet file :func:`write_table` would write (a cluster
+    worker encodes its part; the client writes the bytes)."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression=COMPRESSION)
+    return sink.getvalue().to_pybytes()
 
 
 class StreamWriter:
@@ -178,8 +179,8 @@ class StreamWriter:
     def __init__(self, path: str | Path, schema: pa.Schema):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = _tmp(self.path)
-        self.writer = pq.ParquetWriter(self.tmp, schema, compression="zstd")
+        self.tmp = temporary_name(self.path)
+        self.writer = pq.ParquetWriter(self.tmp, schema, compression=COMPRESSION)
         self.rows = 0
 
     def write(self, table: pa.Table) -> None:
