@@ -170,7 +170,7 @@ def _sweep_markdown(results: list[dict], command: str) -> str:
     lines = [
         "## Sweep end to end (2 worker processes)",
         "",
-        f"Command: `{command}` on {platform.node()} ({platform.machine()}), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        f"Command: `{command}` at commit {_commit()} on {platform.node()} ({platform.machine()}), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "Each sweep runs in a fresh process (`sweep run CONFIG --fresh --jobs 2`); its rate is configuration-cases",
         "solved per second of the solve phase (batched coupling, labels, energies, Parquet parts).  The raw rate is",
         "LAPACK dsygvd alone on the coupled matrices (K_c, M_c) of the same configuration space, in 2 processes,",
@@ -208,6 +208,18 @@ def _sweep_markdown(results: list[dict], command: str) -> str:
     return "\n".join(lines)
 
 
+def _commit() -> str:
+    """The git commit measured (with '+changes' when the tree is dirty), or '?'."""
+    import subprocess
+
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return rev + ("+changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "?"
+
+
 def _blas() -> str:
     return ", ".join(f"{i['internal_api']} {i.get('version', '')} ({i['num_threads']} thread)" for i in threadpool_info())
 
@@ -216,7 +228,7 @@ def _markdown(res: dict, command: str) -> str:
     blas = res["blas"]
     return f"""## Coupling engine (one process, BLAS pinned to one thread)
 
-Command: `{command}` on {platform.node()} ({platform.machine()}, Python {platform.python_version()}; {blas}),
+Command: `{command}` at commit {_commit()} on {platform.node()} ({platform.machine()}, Python {platform.python_version()}; {blas}),
 {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.  Medians of {res['repeats']} repeats.
 
 Built-in fighter, symmetric case: {res['model_dofs']} free DOFs, n = {res['aircraft_modes']} aircraft modes,

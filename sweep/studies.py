@@ -74,4 +74,3 @@ def worst(table: pd.DataFrame, by: str) -> pd.DataFrame:
         .max()
         .reset_index()
     )
-
