@@ -81,6 +81,22 @@ def test_the_folder_holds_the_merged_files_rows_and_readers_read_it(runs):
     assert info["tables"]["configurations.parquet"].get("files") is None  # one file: below any size
 
 
+def test_the_folder_adopts_the_verified_parts_without_rewriting_them(runs):
+    """Each file of the folder is its batch's part as the worker wrote it (the receipt's
+    size and SHA-256), linked, not encoded again: the merge of a 10^7-loading run does no
+    Parquet writing of its own."""
+    _, part = runs
+    folder, parts = part.out_dir / "frequencies.parquet", part.out_dir / "parts"
+    entries = json.loads((folder / MANIFEST).read_text())["files"]
+    assert entries
+    for e in entries:
+        receipt = json.loads((parts / e["case"] / f"batch-{e['batch']:06d}.json").read_text())
+        src = parts / e["case"] / receipt["parts"]["frequencies"]["file"]
+        dest = folder / e["file"]
+        assert hashlib.sha256(dest.read_bytes()).hexdigest() == receipt["parts"]["frequencies"]["sha256"] == e["sha256"]
+        assert dest.stat().st_ino == src.stat().st_ino  # the same file (a hard link), not a copy
+
+
 def test_a_deleted_copied_or_changed_file_is_caught(runs, tmp_path):
     _, part = runs
     clean = part.out_dir / "frequencies.parquet"

@@ -26,6 +26,9 @@ twice and none missing, and no Parquet file in the folder that the manifest does
 part were checked for exactly-once by the merge (:func:`sweep.runner.integrity.check_rows`)
 before they were written, so a folder that passes holds every key once.
 
+A part whose table already has the dataset's schema is adopted as it is
+(:meth:`DatasetWriter.adopt`, a hard link to the verified part file), not encoded again.
+
 The folder is written under a temporary name and takes the table's name only when complete
 (the old table, file or folder, is moved aside first and removed after).
 """
@@ -128,6 +131,33 @@ class DatasetWriter:
                 "rows": table.num_rows,
                 "bytes": len(data),
                 "sha256": hashlib.sha256(data).hexdigest(),
+            }
+        )
+        self.rows += table.num_rows
+
+    def adopt(self, source: str | Path, table, size: int, sha256: str, case: str, batch: int) -> None:
+        """The verified part file ``source`` (its rows ``table``, in the table's schema; ``size``
+        bytes of SHA-256 ``sha256``, both checked by the caller against the file's own
+        bytes) as the file of (case, batch), without rewriting it: a hard link (the part
+        folder and the table are on one file system, reports/NAME), else a copy.  Parts
+        are only ever replaced by rename (:mod:`sweep.io.atomic`), never written in place,
+        so the linked file keeps the bytes that were verified."""
+        name = file_name(case, batch)
+        dest = self.tmp / name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.link(source, dest)
+        except OSError:  # another file system, or no hard links there
+            shutil.copyfile(source, dest)
+        self.entries.append(
+            {
+                "file": name,
+                "case": case,
+                "batch": batch,
+                "kind": "part",
+                "rows": table.num_rows,
+                "bytes": size,
+                "sha256": sha256,
             }
         )
         self.rows += table.num_rows

@@ -41,6 +41,7 @@ class _FileWriter:
         from sweep.io.results import StreamWriter
 
         self.w = StreamWriter(path, schema)
+        self.schema = schema
 
     @property
     def rows(self) -> int:
@@ -48,6 +49,11 @@ class _FileWriter:
 
     def write(self, table, case: str, batch: int, kind: str = "part") -> None:
         self.w.write(table)
+
+    def adopt(self, path: Path, table, size: int, sha256: str, case: str, batch: int) -> None:
+        from sweep.io.results import conform
+
+        self.w.write(conform(table, self.schema))  # one file: the part's rows are appended
 
     def close(self) -> None:
         self.w.close()
@@ -147,8 +153,14 @@ def _merge_batch(parts: PartsFolder, case: str, b: int, products, writers, schem
         if problem is not None:
             rejected.append(Rejected(case, b, rel, problem))
             break
-        if not rejected:
-            writers[product.name].write(conform(table, schemas[product.name]), case, b)
+        if rejected:
+            continue
+        w, schema = writers[product.name], schemas[product.name]
+        if table.schema.equals(schema, check_metadata=False):  # the part as it is: adopted, not rewritten
+            e = receipt["parts"][product.name]
+            w.adopt(path, table, int(e["bytes"]), str(e["sha256"]), case, b)
+        else:
+            w.write(conform(table, schema), case, b)
     return failed
 
 
