@@ -28,6 +28,7 @@ as MIL-A-8870C states its requirement (g >= 0.03).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,12 +70,41 @@ def _name(ident: ModeIdentity | None, i: int) -> tuple[str, float | None]:
     if ident is None:
         return f"mode {i + 1}", None
     mac = ident.candidate_mac[i]
-    mac = None if mac is None or not np.isfinite(mac) else float(mac)
+    mac = None if mac is None or not math.isfinite(mac) else float(mac)
     if ident.label[i] is not None:
         return str(ident.label[i]), mac
     if ident.candidate[i] is not None:
         return f"mode {i + 1} ~ {ident.candidate[i]}", mac
     return f"mode {i + 1}", None
+
+
+def numpy_sum(values: list[float]) -> float:
+    """sum(values) in NumPy's order for a float64 array (``np.add.reduce``'s pairwise
+    summation: below 8 terms one after another from 0.0; up to 128, eight running sums
+    combined pairwise, then the remainder; above, the two halves, split at a multiple of
+    8, each so summed), so that it equals ``float(np.sum(np.array(values)))`` bit for bit
+    without the cost of a NumPy call on a few numbers (tests/test_flutter_mechanism.py)."""
+    n = len(values)
+    if n < 8:
+        r = 0.0
+        for x in values:
+            r += x
+        return r
+    if n > 128:
+        h = n // 2
+        h -= h % 8
+        return numpy_sum(values[:h]) + numpy_sum(values[h:])
+    acc = list(values[:8])
+    i, stop = 8, n - n % 8
+    while i < stop:
+        for j in range(8):
+            acc[j] += values[i + j]
+        i += 8
+    r = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    while i < n:
+        r += values[i]
+        i += 1
+    return r
 
 
 def mechanism(vector, ident: ModeIdentity | None, frequency_hz: float | None, what: str = "coalescence") -> dict:
@@ -83,40 +113,47 @@ def mechanism(vector, ident: ModeIdentity | None, frequency_hz: float | None, wh
     ``mechanism_shares`` (% of the eigenvector), ``mechanism_resembles`` (their names),
     ``mechanism_macs`` (the candidates' MAC; NaN: none), ``store_energy_percent``,
     ``dominant_station``, ``dominant_store``.  ``what``: the word for a multi-mode
-    mechanism ("coalescence" at a crossing; "least damped" for a root at V_L)."""
+    mechanism ("coalescence" at a crossing; "least damped" for a root at V_L).
+
+    Called once per loading and condition, on a handful of modes: after the one NumPy
+    step |q|^2 the shares are Python floats, and their sums :func:`numpy_sum`, NumPy's own
+    summation order, so the columns are bit for bit those of NumPy's reductions."""
     q = np.asarray(vector, dtype=complex)
-    e = np.abs(q) ** 2
-    tot = float(e.sum())
-    if q.size == 0 or not np.isfinite(tot) or tot <= 0:
+    if q.size == 0:
         return empty_mechanism()
-    share = e / tot
-    order = [int(i) for i in np.argsort(-share, kind="stable")]
+    e = (np.abs(q) ** 2).tolist()
+    tot = numpy_sum(e)
+    if not math.isfinite(tot) or tot <= 0:
+        return empty_mechanism()
+    share = [x / tot for x in e]
+    order = sorted(range(len(share)), key=lambda i: -share[i])  # stable, largest share first
     picked: list[int] = []
     cum = 0.0
     for i in order:
         if share[i] < MIN_SHARE or (picked and cum >= NAMED_SHARE):
             break
         picked.append(i)
-        cum += float(share[i])
+        cum += share[i]
     if not picked:
         picked = [order[0]]
     names = [_name(ident, i) for i in picked]
     if ident is not None:
-        se = np.array([float(x) if x is not None and np.isfinite(x) else 0.0 for x in ident.store_energy])
-        store_share = float(np.sum(share * se[: share.size]))
-        weight = [float(share[i] * se[i]) for i in picked]
-        j = picked[int(np.argmax(weight))]
-        station = ident.station[j] if max(weight) > 0 else None
+        se = [float(x) if x is not None and math.isfinite(x) else 0.0 for x in ident.store_energy]
+        store_share = numpy_sum([a * b for a, b in zip(share, se)])
+        weight = [share[i] * se[i] for i in picked]
+        top = max(weight)
+        j = picked[weight.index(top)]  # the first largest, as np.argmax
+        station = ident.station[j] if top > 0 else None
         store = ident.store[j] if station is not None else None
     else:
         store_share, station, store = float("nan"), None, None
     parts = " + ".join(f"{n} ({100 * share[i]:.0f} %)" for (n, _), i in zip(names, picked))
     bits = []
-    if np.isfinite(store_share) and store_share >= 0.005:
+    if math.isfinite(store_share) and store_share >= 0.005:
         bits.append(f"{100 * store_share:.0f} % store energy" + (f" in {station} {store}" if station else ""))
     text = parts + (f" [{', '.join(bits)}]" if bits else "")
     many = sum(1 for i in picked if share[i] >= COALESCENCE_SHARE) >= 2
-    if frequency_hz is not None and np.isfinite(frequency_hz):
+    if frequency_hz is not None and math.isfinite(frequency_hz):
         if frequency_hz == 0.0 and what == "coalescence":
             text += ", divergence (0 Hz)"
         elif what == "coalescence":
@@ -126,10 +163,10 @@ def mechanism(vector, ident: ModeIdentity | None, frequency_hz: float | None, wh
     return {
         "mechanism": text,
         "mechanism_modes": [i + 1 for i in picked],
-        "mechanism_shares": [float(100 * share[i]) for i in picked],
+        "mechanism_shares": [100 * share[i] for i in picked],
         "mechanism_resembles": [n for n, _ in names],
         "mechanism_macs": [float("nan") if m is None else m for _, m in names],
-        "store_energy_percent": None if not np.isfinite(store_share) else 100 * store_share,
+        "store_energy_percent": None if not math.isfinite(store_share) else 100 * store_share,
         "dominant_station": station,
         "dominant_store": store,
     }

@@ -101,24 +101,32 @@ def mode_identities(cp: Coupler, modes: BatchModes, codes: np.ndarray, labels=No
 
     text = [r.text for r in cp.references]
     labels = mode_labels(cp, modes) if labels is None else labels
+    stations = list(cp.stations)
+    names = [s.name for s in cp.stores]
+    cand = modes.candidate.tolist()  # the batch's columns as Python values once, not per mode
+    cmac = modes.candidate_mac.tolist()
+    energy = modes.store_energy_fraction.tolist()
+    where = modes.station_max.tolist()
+    carried = np.asarray(codes).tolist()
     out = []
     for b in range(modes.frequency_hz.shape[0]):
         st: list[str | None] = []
         so: list[str | None] = []
-        for j in modes.station_max[b].tolist():
-            code = int(codes[b, j]) if j >= 0 else NO_STORE
+        row = carried[b]
+        for j in where[b]:
+            code = row[j] if j >= 0 else NO_STORE
             if j < 0 or code == NO_STORE:
                 st.append(None)
                 so.append(None)
             else:
-                st.append(cp.stations[j])
-                so.append(cp.stores[code].name)
+                st.append(stations[j])
+                so.append(names[code])
         out.append(
             ModeIdentity(
                 label=tuple(labels[b]),
-                candidate=tuple(text[i] if i >= 0 else None for i in modes.candidate[b].tolist()),
-                candidate_mac=tuple(float(x) for x in modes.candidate_mac[b]),
-                store_energy=tuple(float(x) for x in modes.store_energy_fraction[b]),
+                candidate=tuple(text[i] if i >= 0 else None for i in cand[b]),
+                candidate_mac=tuple(cmac[b]),
+                store_energy=tuple(energy[b]),
                 station=tuple(st),
                 store=tuple(so),
             )
