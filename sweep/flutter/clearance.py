@@ -86,6 +86,27 @@ BOUNDARY_COLUMNS = [
 ]
 
 
+#: the prefix of an envelope altitude's matched condition (:func:`sweep.inputs.aerospec.matched_name`)
+MATCHED = "matched ISA "
+
+
+def _objects(s: pd.Series) -> np.ndarray:
+    """A column's values as objects, None where missing (NaN, NA, None)."""
+    return s.astype(object).where(s.notna(), None).to_numpy(dtype=object)
+
+
+def _floats(s: pd.Series) -> np.ndarray:
+    """A column's values as float64, NaN where missing."""
+    return pd.to_numeric(s, errors="coerce").to_numpy(dtype=float, na_value=np.nan)
+
+
+def _tristate(value: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """An object array of True/False where ``known``, None elsewhere."""
+    out = np.full(len(value), None, dtype=object)
+    out[known] = value[known]
+    return out
+
+
 def boundary(f: pd.DataFrame, envelope) -> pd.DataFrame:
     """The flutter boundary of every loading: one row per (loading, case, envelope
     altitude) from the matched rows of ``f`` (flutter.parquet) and the ``envelope``
@@ -93,73 +114,73 @@ def boundary(f: pd.DataFrame, envelope) -> pd.DataFrame:
     a crossing in the range), ``limit_margin_percent`` = (V_f,EAS / V_L,EAS - 1) x 100 (to
     compare with the criterion's margin, e.g. 15 %); ``speed_cleared``, ``damping_cleared``
     and ``cleared`` are null with criterion "none", for a failed row, and (damping) when the
-    criterion has no damping requirement."""
+    criterion has no damping requirement.  Column-wise over all rows of an altitude at once."""
     if envelope is None or f.empty or "altitude_m" not in f:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in BOUNDARY_COLUMNS})
-    reqs = envelope.requirements()
-    rows = []
-    cond = f["condition"].astype(str)
-    judges = envelope.judges
-    for p, req in zip(envelope.points, reqs):
-        from sweep.inputs.aerospec import matched_name
+    from sweep.inputs.aerospec import matched_name
 
+    reqs = envelope.requirements()
+    cond = f["condition"].astype(str).to_numpy()
+    judges = envelope.judges
+    parts = []
+    for p, req in zip(envelope.points, reqs):
         g = f[cond == matched_name(p.altitude_m)]
-        for r in g.itertuples(index=False):
-            ok = r.status == "ok"
-            ve = r.flutter_eas_m_s if ok and pd.notna(r.flutter_eas_m_s) else None
-            margin = None if ve is None else (ve / req.eas_m_s - 1.0) * 100.0
-            sc = None if not (judges and ok) else bool(ve is None or ve >= req.eas_m_s * (1 - 1e-12))
-            dc = None
-            if judges and ok and envelope.damping_g is not None:
-                cd = r.critical_damping
-                dc = bool(pd.isna(cd) or cd >= envelope.damping_g)
-            cleared = None if sc is None else bool(sc and (dc is None or dc))
-            rows.append(
+        if g.empty:
+            continue
+        ok = (g["status"] == "ok").to_numpy()
+        ve = np.where(ok, _floats(g["flutter_eas_m_s"]), np.nan)  # V_f,EAS of the solved rows
+        crossing = ~np.isnan(ve)
+        with np.errstate(invalid="ignore"):
+            speed_ok = ~crossing | (ve >= req.eas_m_s * (1 - 1e-12))
+        sc = _tristate(speed_ok, ok & judges)
+        dc = np.full(len(g), None, dtype=object)
+        if judges and envelope.damping_g is not None:
+            cd = _floats(g["critical_damping"])
+            with np.errstate(invalid="ignore"):
+                dc = _tristate(np.isnan(cd) | (cd >= envelope.damping_g), ok)
+        cleared = _tristate(speed_ok & np.array([d is None or bool(d) for d in dc], dtype=bool), ok & judges)
+        n = len(g)
+        parts.append(
+            pd.DataFrame(
                 {
-                    "config_id": r.config_id,
-                    "case": str(r.case),
-                    "altitude_m": p.altitude_m,
-                    "condition": str(r.condition),
+                    "config_id": g["config_id"].astype(str).to_numpy(dtype=object),
+                    "case": g["case"].astype(str).to_numpy(dtype=object),
+                    "altitude_m": np.full(n, p.altitude_m),
+                    "condition": g["condition"].astype(str).to_numpy(dtype=object),
                     "criterion": envelope.criterion,
                     "damping_required": envelope.damping_g,
                     "limit_eas_m_s": p.limit_eas_m_s,
                     "limit_mach": p.limit_mach,
                     "required_eas_m_s": req.eas_m_s,
                     "governed_by": req.governed_by,
-                    "flutter_speed_m_s": r.flutter_speed_m_s,
+                    "flutter_speed_m_s": _floats(g["flutter_speed_m_s"]),
                     "flutter_eas_m_s": ve,
-                    "flutter_mach": r.mach,
-                    "flutter_frequency_hz": r.flutter_frequency_hz,
-                    "matched": r.matched,
-                    "mode": r.mode,
-                    "label": r.label,
-                    "crossing": r.crossing,
-                    "mechanism": r.mechanism,
-                    "margin_percent": margin,
-                    "limit_margin_percent": None if ve is None else (ve / p.limit_eas_m_s - 1.0) * 100.0,
+                    "flutter_mach": _floats(g["mach"]),
+                    "flutter_frequency_hz": _floats(g["flutter_frequency_hz"]),
+                    "matched": _objects(g["matched"]),
+                    "mode": _objects(g["mode"]),
+                    "label": _objects(g["label"]),
+                    "crossing": _objects(g["crossing"]),
+                    "mechanism": _objects(g["mechanism"]),
+                    "margin_percent": (ve / req.eas_m_s - 1.0) * 100.0,
+                    "limit_margin_percent": (ve / p.limit_eas_m_s - 1.0) * 100.0,
                     "speed_cleared": sc,
-                    "min_damping": r.min_damping,
-                    "min_damping_mode": r.min_damping_mode,
-                    "min_damping_label": r.min_damping_label,
-                    "critical_damping": r.critical_damping,
-                    "critical_damping_mode": r.critical_damping_mode,
+                    "min_damping": _floats(g["min_damping"]),
+                    "min_damping_mode": _objects(g["min_damping_mode"]),
+                    "min_damping_label": _objects(g["min_damping_label"]),
+                    "critical_damping": _floats(g["critical_damping"]),
+                    "critical_damping_mode": _objects(g["critical_damping_mode"]),
                     "damping_cleared": dc,
                     "cleared": cleared,
-                    "status": r.status,
-                }
+                    "status": g["status"].astype(str).to_numpy(dtype=object),
+                },
+                columns=BOUNDARY_COLUMNS,
             )
-    out = pd.DataFrame(rows, columns=BOUNDARY_COLUMNS)
+        )
+    if not parts:
+        return pd.DataFrame({c: pd.Series(dtype=object) for c in BOUNDARY_COLUMNS})
+    out = pd.concat(parts, ignore_index=True)
     return out.sort_values(["config_id", "case", "altitude_m"], kind="stable").reset_index(drop=True)
-
-
-def _verdict(cleared: pd.Series) -> object:
-    """False if any row is not cleared, else None if any row has no verdict (failed,
-    or no clearance speed), else True."""
-    if cleared.eq(False).any():
-        return False
-    if cleared.isna().any():
-        return None
-    return True
 
 
 def _judged(f: pd.DataFrame, bnd: pd.DataFrame | None) -> pd.DataFrame:
@@ -181,7 +202,7 @@ def _judged(f: pd.DataFrame, bnd: pd.DataFrame | None) -> pd.DataFrame:
     ):
         if c not in base:
             base[c] = default
-    fixed = base[base["matched"].isna() & ~base["condition"].str.startswith("matched ISA ")].copy()
+    fixed = base[base["matched"].isna() & ~base["condition"].str.startswith(MATCHED)].copy()
     fixed["limit_margin_percent"] = np.nan
     fixed["speed_cleared"] = fixed["cleared"]
     fixed["governing_altitude_m"] = fixed["altitude_m"]
@@ -215,6 +236,13 @@ def _judged(f: pd.DataFrame, bnd: pd.DataFrame | None) -> pd.DataFrame:
     return out
 
 
+#: failed_criteria by its bits (speed margin 1, damping 2, clearance speed 4), named in that order
+_FAILED = [
+    ", ".join(name for bit, name in ((1, "speed margin"), (2, "damping"), (4, "clearance speed")) if k & bit) or None
+    for k in range(8)
+]
+
+
 def clearance(f: pd.DataFrame, bnd: pd.DataFrame | None = None, envelope=None) -> pd.DataFrame:
     """One row per loading of ``f`` (flutter.parquet's columns), with ``bnd`` its
     :func:`boundary` against ``envelope``: ``cleared`` (True, False, or None when some judged
@@ -228,7 +256,10 @@ def clearance(f: pd.DataFrame, bnd: pd.DataFrame | None = None, envelope=None) -
     the least damping of any elastic root up to V_L over the envelope rows with its mode,
     case and altitude, and the least damping of the critical roots; ``solved`` (rows of ``f``)
     and ``failed`` (rows whose status is not ok).  Sorted by margin, then flutter speed (most
-    critical first), loadings without a crossing last."""
+    critical first), loadings without a crossing last.
+
+    Group-wise over all loadings at once: every row is mapped to its loading's position, a
+    per-loading "in any row" is a count over those positions, a per-loading "least" a sort."""
     if f.empty:
         return pd.DataFrame({c: pd.Series(dtype=object) for c in CLEARANCE_COLUMNS})
     j = _judged(f, bnd)
@@ -236,52 +267,66 @@ def clearance(f: pd.DataFrame, bnd: pd.DataFrame | None = None, envelope=None) -
         ["config_id", "margin_percent", "flutter_speed_m_s", "case", "condition"], na_position="last", kind="stable"
     )
     crit = order.groupby("config_id", sort=False).head(1).set_index("config_id")
-    by = j.groupby("config_id", sort=False)
-    fb = f.groupby("config_id", sort=False)
-    ids = [c for c in crit.index]
+    ids = pd.Index(crit.index)
+    n = len(ids)
+
+    def anywhere(where: np.ndarray, mask) -> np.ndarray:
+        """Per loading: whether ``mask`` holds in any of its rows (``where``: their positions)."""
+        m = np.asarray(mask, dtype=bool)
+        return np.bincount(where[m], minlength=n) > 0
+
+    pos = ids.get_indexer(j["config_id"])
+    env = j["condition"].astype(str).str.startswith(MATCHED).to_numpy(dtype=bool)
+    sc = j["speed_cleared"]
+    sc_false = sc.eq(False).to_numpy(dtype=bool)
+    speed_bad = anywhere(pos, env & sc_false)
+    fixed_bad = anywhere(pos, ~env & sc_false)
+    unknown = anywhere(pos, sc.isna().to_numpy(dtype=bool))
     damping = None if envelope is None or not envelope.judges else envelope.damping_g
-    bb = bnd.groupby("config_id", sort=False) if bnd is not None and not bnd.empty else None
-    verdicts, failed, mins = [], [], []
-    for cid in ids:
-        rows = by.get_group(cid)
-        sc = rows["speed_cleared"]
-        bad: list[str] = []
-        fixed_bad = rows[~rows["condition"].str.startswith("matched ISA ")]["speed_cleared"].eq(False).any()
-        env_rows = rows[rows["condition"].str.startswith("matched ISA ")]
-        if env_rows["speed_cleared"].eq(False).any():
-            bad.append("speed margin")
-        dmp = None
-        if bb is not None and cid in bb.groups:
-            g = bb.get_group(cid)
-            if damping is not None and g["damping_cleared"].eq(False).any():
-                bad.append("damping")
-            dmp = g
-        if fixed_bad:
-            bad.append("clearance speed")
-        unknown = sc.isna().any() or (dmp is not None and damping is not None and dmp["damping_cleared"].isna().any())
-        verdicts.append(False if bad else (None if unknown else True))
-        failed.append(", ".join(bad) if bad else None)
-        if dmp is not None and dmp["min_damping"].notna().any():
-            k = dmp["min_damping"].astype(float).idxmin()
-            cd = dmp["critical_damping"].astype(float)
-            mins.append(
-                (
-                    float(dmp.at[k, "min_damping"]),
-                    dmp.at[k, "min_damping_mode"],
-                    dmp.at[k, "min_damping_label"],
-                    dmp.at[k, "case"],
-                    float(dmp.at[k, "altitude_m"]),
-                    float(cd.min()) if cd.notna().any() else np.nan,
-                )
-            )
-        else:
-            mins.append((np.nan, None, None, None, np.nan, np.nan))
+    damping_bad = np.zeros(n, dtype=bool)
+    md, md_alt, cdmin = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    md_mode, md_label, md_case = (np.full(n, None, dtype=object) for _ in range(3))
+    if bnd is not None and not bnd.empty:
+        bpos = ids.get_indexer(bnd["config_id"])
+        inb = bpos >= 0
+        dcl = bnd["damping_cleared"]
+        if damping is not None:
+            damping_bad = anywhere(bpos, inb & dcl.eq(False).to_numpy(dtype=bool))
+            unknown |= anywhere(bpos, inb & dcl.isna().to_numpy(dtype=bool))
+        # the least-damped root over the loading's boundary rows: the first row of the least
+        # min_damping in boundary order (by loading, case, altitude), as idxmin picks it
+        mdv = _floats(bnd["min_damping"])
+        rows = np.flatnonzero(inb & ~np.isnan(mdv))
+        if len(rows):
+            k = rows[np.lexsort((rows, mdv[rows], bpos[rows]))]
+            k = k[np.r_[True, bpos[k][1:] != bpos[k][:-1]]]
+            at = bpos[k]
+            md[at] = mdv[k]
+            md_mode[at] = _objects(bnd["min_damping_mode"])[k]
+            md_label[at] = [x if isinstance(x, str) else None for x in _objects(bnd["min_damping_label"])[k]]
+            md_case[at] = _objects(bnd["case"])[k]
+            md_alt[at] = _floats(bnd["altitude_m"])[k]
+            # the least critical damping over the same rows, of the loadings that have a least damping
+            cdv = _floats(bnd["critical_damping"])
+            least = np.full(n, np.inf)
+            ok = inb & ~np.isnan(cdv)
+            np.minimum.at(least, bpos[ok], cdv[ok])
+            found = np.zeros(n, dtype=bool)
+            found[at] = True
+            cdmin = np.where(found & np.isfinite(least), least, np.nan)
+    bits = speed_bad.astype(np.int64) + 2 * (damping_bad & (damping is not None)) + 4 * fixed_bad
+    verdict = np.full(n, True, dtype=object)
+    verdict[unknown] = None
+    verdict[bits > 0] = False
+    fpos = ids.get_indexer(f["config_id"])
+    fin = fpos >= 0
+    failed_rows = (f["status"] != "ok").to_numpy(dtype=bool)
     has = crit["flutter_speed_m_s"].notna()
     out = pd.DataFrame(
         {
-            "config_id": pd.Index(ids).astype(str),
-            "cleared": verdicts,
-            "failed_criteria": failed,
+            "config_id": ids.astype(str),
+            "cleared": verdict,
+            "failed_criteria": np.array(_FAILED, dtype=object)[bits],
             "margin_percent": crit["margin_percent"].to_numpy(dtype=float),
             "limit_margin_percent": crit["limit_margin_percent"].to_numpy(dtype=float),
             "flutter_speed_m_s": crit["flutter_speed_m_s"].to_numpy(dtype=float),
@@ -295,14 +340,14 @@ def clearance(f: pd.DataFrame, bnd: pd.DataFrame | None = None, envelope=None) -
             "critical_label": crit["label"].to_numpy(dtype=object),
             "crossing": crit["crossing"].to_numpy(dtype=object),
             "mechanism": crit["mechanism"].to_numpy(dtype=object),
-            "min_damping": [m[0] for m in mins],
-            "min_damping_mode": pd.array([None if m[1] is None or pd.isna(m[1]) else int(m[1]) for m in mins], "Int64"),
-            "min_damping_label": [m[2] if isinstance(m[2], str) else None for m in mins],
-            "min_damping_case": [m[3] for m in mins],
-            "min_damping_altitude_m": [m[4] for m in mins],
-            "critical_damping": [m[5] for m in mins],
-            "solved": fb.size().reindex(ids).to_numpy(),
-            "failed": fb["status"].apply(lambda s: int((s != "ok").sum())).reindex(ids).to_numpy(),
+            "min_damping": md,
+            "min_damping_mode": pd.array([None if m is None or pd.isna(m) else int(m) for m in md_mode], "Int64"),
+            "min_damping_label": md_label,
+            "min_damping_case": md_case,
+            "min_damping_altitude_m": md_alt,
+            "critical_damping": cdmin,
+            "solved": np.bincount(fpos[fin], minlength=n),
+            "failed": np.bincount(fpos[fin & failed_rows], minlength=n),
         }
     )
     out = out.sort_values(["margin_percent", "flutter_speed_m_s", "config_id"], na_position="last", kind="stable")
@@ -327,7 +372,7 @@ def flutter_violations(
       unit "1")."""
     bad = f[f["cleared"].eq(False)]
     if "condition" in bad:
-        bad = bad[~bad["condition"].astype(str).str.startswith("matched ISA ")]
+        bad = bad[~bad["condition"].astype(str).str.startswith(MATCHED)]
     limit = bad["flutter_speed_m_s"] / (1.0 + bad["margin_percent"] / 100.0)
     out = pd.DataFrame(
         {
@@ -350,51 +395,71 @@ def flutter_violations(
         crit = str(bnd["criterion"].iloc[0])
         name = crit.upper() if crit.startswith("mil") else "14 CFR 25.629"
         req = bnd["damping_required"].iloc[0]
-        for (cid, case), g in bnd.groupby([bnd["config_id"], bnd["case"].astype(str)], sort=False):
-            sp = g[g["speed_cleared"].eq(False)]
-            if not sp.empty:
-                r = sp.loc[sp["margin_percent"].astype(float).idxmin()]
-                lab = (
-                    r["mechanism"]
-                    if isinstance(r["mechanism"], str)
-                    else (r["label"] if isinstance(r["label"], str) else f"mode {int(r['mode'])}")
-                )
-                extra.append(
-                    {
-                        "check": f"{name} speed margin ({r['condition']})",
-                        "type": "flutter",
-                        "case": str(case),
-                        "config_id": str(cid),
-                        "label": lab,
-                        "reference_label": None,
-                        "frequency_hz": float(r["flutter_frequency_hz"]),
-                        "reference_frequency_hz": np.nan,
-                        "value": float(r["flutter_eas_m_s"]),
-                        "limit": float(r["required_eas_m_s"]),
-                        "margin": float(r["flutter_eas_m_s"] - r["required_eas_m_s"]),
-                        "unit": "m/s EAS",
-                    }
-                )
-            dp = g[g["damping_cleared"].eq(False)]
-            if not dp.empty and pd.notna(req):
-                r = dp.loc[dp["critical_damping"].astype(float).idxmin()]
-                mode = r["critical_damping_mode"]
-                extra.append(
-                    {
-                        "check": f"{name} damping ({r['condition']})",
-                        "type": "damping",
-                        "case": str(case),
-                        "config_id": str(cid),
-                        "label": f"mode {int(mode)}" if pd.notna(mode) else None,
-                        "reference_label": None,
-                        "frequency_hz": np.nan,
-                        "reference_frequency_hz": np.nan,
-                        "value": float(r["critical_damping"]),
-                        "limit": float(req),
-                        "margin": float(r["critical_damping"] - req),
-                        "unit": "1",
-                    }
-                )
+        extra.append(_envelope_speed_violations(bnd, name))
+        if pd.notna(req):
+            extra.append(_envelope_damping_violations(bnd, name, float(req)))
+    extra = [e for e in extra if len(e)]
     if extra:
-        out = pd.concat([out, pd.DataFrame(extra, columns=out.columns)], ignore_index=True)
+        out = pd.concat([out, *[e[out.columns] for e in extra]], ignore_index=True)
     return out.sort_values(["margin", "config_id", "case", "check"], kind="stable").reset_index(drop=True)
+
+
+def _first_least(b: pd.DataFrame, mask: np.ndarray, column: str) -> pd.DataFrame:
+    """Per (loading, case) of the boundary rows ``b`` where ``mask`` holds: the first row
+    (in ``b``'s order) of the least ``column``, as ``idxmin`` picks it."""
+    rows = b[mask]
+    if rows.empty:
+        return rows
+    key = rows.assign(_case=rows["case"].astype(str).to_numpy(), _v=_floats(rows[column]), _o=np.arange(len(rows)))
+    key = key.sort_values(["config_id", "_case", "_v", "_o"], kind="stable")
+    return key.groupby(["config_id", "_case"], sort=False).head(1)
+
+
+def _envelope_speed_violations(bnd: pd.DataFrame, name: str) -> pd.DataFrame:
+    """One row per (loading, case) whose speed margin fails at some envelope altitude: that
+    of the smallest margin (flutter_violations)."""
+    r = _first_least(bnd, bnd["speed_cleared"].eq(False).to_numpy(dtype=bool), "margin_percent")
+    mech, lab, mode = _objects(r["mechanism"]), _objects(r["label"]), _objects(r["mode"])
+    eas, req = _floats(r["flutter_eas_m_s"]), _floats(r["required_eas_m_s"])
+    return pd.DataFrame(
+        {
+            "check": [f"{name} speed margin ({c})" for c in r["condition"].astype(str)],
+            "type": "flutter",
+            "case": r["_case"].to_numpy(dtype=object) if len(r) else [],
+            "config_id": r["config_id"].astype(str).to_numpy(dtype=object),
+            "label": [
+                x if isinstance(x, str) else (y if isinstance(y, str) else f"mode {int(m)}")
+                for x, y, m in zip(mech, lab, mode)
+            ],
+            "reference_label": None,
+            "frequency_hz": _floats(r["flutter_frequency_hz"]),
+            "reference_frequency_hz": np.nan,
+            "value": eas,
+            "limit": req,
+            "margin": eas - req,
+            "unit": "m/s EAS",
+        }
+    )
+
+
+def _envelope_damping_violations(bnd: pd.DataFrame, name: str, required: float) -> pd.DataFrame:
+    """One row per (loading, case) whose damping fails at some envelope altitude: that of
+    the least critical damping (flutter_violations)."""
+    r = _first_least(bnd, bnd["damping_cleared"].eq(False).to_numpy(dtype=bool), "critical_damping")
+    cd = _floats(r["critical_damping"])
+    return pd.DataFrame(
+        {
+            "check": [f"{name} damping ({c})" for c in r["condition"].astype(str)],
+            "type": "damping",
+            "case": r["_case"].to_numpy(dtype=object) if len(r) else [],
+            "config_id": r["config_id"].astype(str).to_numpy(dtype=object),
+            "label": [None if m is None else f"mode {int(m)}" for m in _objects(r["critical_damping_mode"])],
+            "reference_label": None,
+            "frequency_hz": np.nan,
+            "reference_frequency_hz": np.nan,
+            "value": cd,
+            "limit": required,
+            "margin": cd - required,
+            "unit": "1",
+        }
+    )

@@ -56,6 +56,7 @@ __all__ = [
     "FLUTTER_AUDIT_UNITS",
     "flutter_audit_table",
     "read_labelled",
+    "violations_table",
 ]
 
 
@@ -1723,9 +1724,9 @@ def units_of(path: str | Path) -> dict:
     return json.loads(md.get(b"sweep.units", b"{}"))
 
 
-def write_violations(columns, path: str | Path) -> Path:
-    """Write violations.parquet atomically from a mapping (or DataFrame) of the columns
-    of :data:`VIOLATIONS`, one row per violation."""
+def violations_table(columns) -> pa.Table:
+    """violations.parquet's table from a mapping (or DataFrame) of the columns of
+    :data:`VIOLATIONS`, one row per violation."""
     arrays = []
     for c in VIOLATIONS.columns:
         if pa.types.is_floating(c.type):
@@ -1734,7 +1735,12 @@ def write_violations(columns, path: str | Path) -> Path:
         else:  # text: None, NaN are null
             text = pa.array(np.asarray(columns[c.name], dtype=object), type=pa.string(), from_pandas=True)
             arrays.append(text.dictionary_encode() if pa.types.is_dictionary(c.type) else text)
-    return write_table(pa.Table.from_arrays(arrays, schema=VIOLATIONS.schema()), path)
+    return pa.Table.from_arrays(arrays, schema=VIOLATIONS.schema())
+
+
+def write_violations(columns, path: str | Path) -> Path:
+    """Write violations.parquet atomically (:func:`violations_table`)."""
+    return write_table(violations_table(columns), path)
 
 
 def read_labelled(path: str | Path, case: str):

@@ -21,7 +21,7 @@ from sweep.runner.audit_stage import audit_stage
 from sweep.runner.backends import Backend, ProcessBackend, SerialBackend
 from sweep.runner.configurations import write_configurations
 from sweep.runner.integrity import PartsRejected, batch_identities
-from sweep.runner.judge import Judgement, judge_stage
+from sweep.runner.judge import Judgement, StagePeak, judge_stage
 from sweep.runner.lock import check_free, describe, hold
 from sweep.runner.merge import merge
 from sweep.runner.prepare import Prepared, check_jobs, prepare
@@ -36,7 +36,6 @@ from sweep.runner.summary import (
     write_run_json,
 )
 from sweep.runner.tasks import PartsFolder, SolveSettings, manifest, tasks
-from sweep.runner.worker import peak_rss_mb
 
 __all__ = ["run", "prepare", "Prepared", "RunSummary", "write_configurations", "choose_backend"]
 
@@ -362,9 +361,11 @@ def _run(
             t_fa = time.perf_counter() - t_fa
     t_judge = time.perf_counter()
     judged_flutter = cfg.flutter if failure is None else None  # every configuration failed: no clearance
+    judge_peak = StagePeak()  # the judge's own peak memory (run.json peak_rss_mb.judge)
     judgement = judge_stage(  # 6. judge
         out, cfg.checks, prep.cases, count, judged_flutter, list(space.stations)
     )
+    judge_peak.stop()
     t_vg = time.perf_counter()
     if judgement.flutter is not None and cfg.flutter is not None:
         _announce_flutter(judgement.flutter, cfg.flutter, announce)
@@ -403,7 +404,7 @@ def _run(
         audit=audit_verdict(result, cfg.audit.tolerance_percent, cfg.audit.mass_tolerance_percent),
         flutter_audit=flutter_audit_verdict(flutter_audit),
         judgement=judgement,
-        peak_rss_mb={"main": peak_rss_mb(), "worker": peak},
+        peak_rss_mb={"main": judge_peak.process_peak_mb(), "worker": peak, "judge": judge_peak.mb},
         tables=table_checksums(out, written),
     )
     write_run_json(out / "run.json", record)
