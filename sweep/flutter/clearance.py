@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["BOUNDARY_COLUMNS", "CLEARANCE_COLUMNS", "boundary", "clearance", "flutter_violations"]
+__all__ = ["BOUNDARY_COLUMNS", "CLEARANCE_COLUMNS", "boundary", "clearance", "flutter_violations", "least_cleared"]
 
 CLEARANCE_COLUMNS = [
     "config_id",
@@ -233,6 +233,39 @@ def _judged(f: pd.DataFrame, bnd: pd.DataFrame | None) -> pd.DataFrame:
         if any(not p.empty for p in parts)
         else pd.DataFrame(columns=cols)
     )
+    return out
+
+
+def least_cleared(f: pd.DataFrame, bnd: pd.DataFrame | None = None, n: int = 10) -> dict[str, pd.DataFrame]:
+    """Per case of ``f`` (with ``bnd`` its :func:`boundary`), the ``n`` first loadings of the
+    clearance order over that case's rows alone, among those with a crossing: what
+    :func:`clearance` of the case's rows would list first, with the columns ``config_id``,
+    ``critical_condition``, ``critical_mode``, ``flutter_speed_m_s``,
+    ``flutter_frequency_hz`` and ``margin_percent`` of each one's critical row.  One sort of
+    the judged rows by (loading, case, margin, flutter speed, condition) gives every
+    (loading, case)'s critical row at once."""
+    if f.empty:
+        return {}
+    j = _judged(f, bnd)
+    order = j.sort_values(
+        ["config_id", "case", "margin_percent", "flutter_speed_m_s", "condition"], na_position="last", kind="stable"
+    )
+    crit = order.groupby(["config_id", "case"], sort=False).head(1)
+    crit = crit[crit["flutter_speed_m_s"].notna()]
+    out = {}
+    for case, g in crit.groupby("case", sort=True):
+        top = g.sort_values(["margin_percent", "flutter_speed_m_s", "config_id"], na_position="last", kind="stable")
+        top = top.head(n)
+        out[str(case)] = pd.DataFrame(
+            {
+                "config_id": top["config_id"].astype(str).to_numpy(dtype=object),
+                "critical_condition": top["condition"].astype(str).to_numpy(dtype=object),
+                "critical_mode": pd.array([None if pd.isna(m) else int(m) for m in top["mode"]], "Int64"),
+                "flutter_speed_m_s": top["flutter_speed_m_s"].to_numpy(dtype=float),
+                "flutter_frequency_hz": _floats(top["flutter_frequency_hz"]),
+                "margin_percent": _floats(top["margin_percent"]),
+            }
+        )
     return out
 
 

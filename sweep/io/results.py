@@ -1488,49 +1488,43 @@ def vg_table(rows: list[dict]) -> pa.Table:
     return pa.Table.from_pydict({n: [r[n] for r in rows] for n in VG.names}, schema=VG.schema())
 
 
+def _column_array(col, typ) -> pa.Array:
+    """One column of a DataFrame as an Arrow array of type ``typ``: NaN, NA and None are
+    null; text is taken as it is (dictionary columns encoded in the order of first
+    appearance), booleans and integers as such, the rest as float64.  Column-wise (what
+    :func:`clearance_table` and :func:`boundary_table` write, one row per loading)."""
+    import pandas as pd
+
+    col = pd.Series(col).reset_index(drop=True)
+    missing = col.isna().to_numpy(dtype=bool)
+    if pa.types.is_dictionary(typ) or pa.types.is_string(typ):
+        vals = col.astype(object).where(~missing, None).to_numpy(dtype=object)
+        if pd.api.types.infer_dtype(vals, skipna=True) not in ("string", "empty"):
+            vals = np.array([None if v is None else str(v) for v in vals], dtype=object)
+        text = pa.array(vals, type=pa.string(), from_pandas=True)
+        return text.dictionary_encode().cast(typ) if pa.types.is_dictionary(typ) else text
+    if pa.types.is_boolean(typ):
+        vals = col.astype(object).where(~missing, False).to_numpy(dtype=bool)
+        return pa.array(vals, type=typ, mask=missing if missing.any() else None)
+    if pa.types.is_integer(typ):
+        vals = pd.to_numeric(col.astype(object).where(~missing, 0)).to_numpy(dtype=np.int64)
+        return pa.array(vals, mask=missing if missing.any() else None).cast(typ)
+    vals = pd.to_numeric(col.astype(object).where(~missing, np.nan)).to_numpy(dtype=float)
+    return pa.array(vals, type=typ, mask=missing if missing.any() else None)
+
+
 def clearance_table(df) -> pa.Table:
     """clearance.parquet: one row per loading solved for flutter (the columns of
     :data:`CLEARANCE`, from :func:`sweep.flutter.clearance.clearance`)."""
-    schema = CLEARANCE.schema()
-    arrays = []
-    for c in CLEARANCE.columns:
-        col = df[c.name]
-        vals = col.astype(object).where(col.notna(), None).tolist()  # NaN, NA, None: null
-        typ = c.type
-        if pa.types.is_dictionary(typ):
-            arrays.append(
-                pa.array([None if v is None else str(v) for v in vals], type=pa.string()).dictionary_encode().cast(typ)
-            )
-        elif pa.types.is_boolean(typ):
-            arrays.append(pa.array([None if v is None else bool(v) for v in vals], type=typ))
-        elif pa.types.is_integer(typ):
-            arrays.append(pa.array([None if v is None else int(v) for v in vals], type=typ))
-        else:
-            arrays.append(pa.array(vals, type=typ))
-    return pa.Table.from_arrays(arrays, schema=schema)
+    return pa.Table.from_arrays(
+        [_column_array(df[c.name], c.type) for c in CLEARANCE.columns], schema=CLEARANCE.schema()
+    )
 
 
 def boundary_table(df) -> pa.Table:
     """boundary.parquet: one row per (loading, case, envelope altitude) (the columns of
     :data:`BOUNDARY`, from :func:`sweep.flutter.clearance.boundary`)."""
-    arrays = []
-    for c in BOUNDARY.columns:
-        col = df[c.name]
-        vals = col.astype(object).where(col.notna(), None).tolist()  # NaN, NA, None: null
-        typ = c.type
-        if pa.types.is_dictionary(typ):
-            arrays.append(
-                pa.array([None if v is None else str(v) for v in vals], type=pa.string()).dictionary_encode().cast(typ)
-            )
-        elif pa.types.is_boolean(typ):
-            arrays.append(pa.array([None if v is None else bool(v) for v in vals], type=typ))
-        elif pa.types.is_integer(typ):
-            arrays.append(pa.array([None if v is None else int(v) for v in vals], type=typ))
-        elif pa.types.is_string(typ):
-            arrays.append(pa.array([None if v is None else str(v) for v in vals], type=typ))
-        else:
-            arrays.append(pa.array([None if v is None else float(v) for v in vals], type=typ))
-    return pa.Table.from_arrays(arrays, schema=BOUNDARY.schema())
+    return pa.Table.from_arrays([_column_array(df[c.name], c.type) for c in BOUNDARY.columns], schema=BOUNDARY.schema())
 
 
 def flutter_audit_table(rows: list[dict], metadata: dict[str, str] | None = None) -> pa.Table:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["Check", "RatioBand", "Separation", "MinFrequency", "VIOLATION_COLUMNS", "CHECK_TYPES"]
+__all__ = ["keyed", "Check", "RatioBand", "Separation", "MinFrequency", "VIOLATION_COLUMNS", "CHECK_TYPES"]
 
 VIOLATION_COLUMNS = [
     "check",
@@ -60,12 +60,13 @@ class Check:
         indexed by configuration key; number of loadings judged)."""
         raise NotImplementedError
 
-    def evaluate(self, case: str, long: pd.DataFrame) -> tuple[pd.DataFrame, dict]:
+    def evaluate(self, case: str, long: pd.DataFrame, rows: _Rows | None = None) -> tuple[pd.DataFrame, dict]:
         """Judge the labelled rows ``long`` (config_id, label, label_kind,
         label_station, label_store, frequency_hz) of one case.  Returns the
         violations (VIOLATION_COLUMNS, worst first) and the counts (judged,
-        violations, loadings violating, worst margin)."""
-        rows = _Rows(long)
+        violations, loadings violating, worst margin).  ``rows``: ``long`` keyed
+        (:func:`keyed`), when the caller judges several checks on the same rows."""
+        rows = _Rows(long) if rows is None else rows
         j, judged = self.judge(rows)
         v = j[j["margin"] < 0]
         v = v.assign(
@@ -88,6 +89,21 @@ class Check:
         return v, stats
 
 
+def keyed(long: pd.DataFrame) -> _Rows:
+    """The labelled rows ``long`` of one case keyed for :meth:`Check.evaluate` (built once
+    for all the checks of a case)."""
+    return _Rows(long)
+
+
+def _text(s: pd.Series) -> np.ndarray:
+    """A column's values as str objects, missing ones as "nan" (``astype(str)``'s), taken
+    from the categories of a categorical column (one conversion per category, not per row)."""
+    if isinstance(s.dtype, pd.CategoricalDtype):
+        cats = np.append(np.asarray(s.cat.categories.astype(str), dtype=object), "nan")
+        return cats[s.cat.codes.to_numpy()]  # code -1 (missing): the last, "nan"
+    return s.astype(str).to_numpy(dtype=object)
+
+
 class _Rows:
     """The labelled rows of one case, keyed by configuration for fast joins."""
 
@@ -95,7 +111,7 @@ class _Rows:
         ids = long["config_id"].astype("category")
         self.key = ids.cat.codes.to_numpy()
         self.names = ids.cat.categories
-        self.label = long["label"].astype(str).to_numpy()
+        self.label = _text(long["label"])
         self.hz = long["frequency_hz"].to_numpy()
         self.store_mode = _store_mode_names(long)
 
@@ -110,11 +126,11 @@ def _store_mode_names(long: pd.DataFrame) -> np.ndarray:
     out = np.full(len(long), "", dtype=object)
     if "label_kind" not in long:
         return out
-    m = (long["label_kind"].astype(str) == "store").to_numpy()
+    m = _text(long["label_kind"]) == "store"
     if m.any():
-        lab = long["label"].astype(str).to_numpy()[m]
-        st = long["label_station"].astype(str).to_numpy()[m]
-        sto = long["label_store"].astype(str).to_numpy()[m]
+        lab = _text(long["label"])[m]
+        st = _text(long["label_station"])[m]
+        sto = _text(long["label_store"])[m]
         out[m] = [s[len(a) + len(b) + 2 :] for s, a, b in zip(lab, st, sto)]
     return out
 

@@ -260,12 +260,15 @@ class _CheckTally:
     counts: dict[str, dict] = field(default_factory=dict)
 
     def add(self, long: pd.DataFrame) -> pd.DataFrame:
+        from sweep.modes.placement import keyed
+
         rows = []
         self.solved += int(long["config_id"].nunique())
+        key = keyed(long)
         for c in self.checks:
             if not c.applies(self.case):
                 continue
-            v, st = c.evaluate(self.case, long)
+            v, st = c.evaluate(self.case, long, key)
             rows.append(v)
             n = self.counts.setdefault(c.name, {"judged": 0, "violations": 0, "loadings": 0, "worst": None})
             n["judged"] += int(st["judged"])
@@ -322,17 +325,11 @@ def critical_loadings(
 
 
 def _least_cleared(f: pd.DataFrame, bnd: pd.DataFrame | None, envelope, n: int) -> dict[str, pd.DataFrame]:
-    """Per case of ``f``: the ``n`` first rows of the clearance of its rows with a crossing
-    (:func:`sweep.flutter.clearance.clearance` over that case alone)."""
-    from sweep.flutter.clearance import clearance
+    """Per case of ``f``: the ``n`` first loadings of the clearance order over that case's
+    rows with a crossing (:func:`sweep.flutter.clearance.least_cleared`)."""
+    from sweep.flutter.clearance import least_cleared
 
-    found = f.dropna(subset=["flutter_speed_m_s"])
-    out = {}
-    for case, g in found.groupby(found["case"].astype(str), observed=True, sort=True):
-        b = None if bnd is None or bnd.empty else bnd[bnd["case"].astype(str) == str(case)]
-        c_all = clearance(g, b, envelope)
-        out[str(case)] = c_all[c_all["flutter_speed_m_s"].notna()].head(n)
-    return out
+    return least_cleared(f, bnd, n)
 
 
 def _keep_least(have: dict[str, pd.DataFrame], more: dict[str, pd.DataFrame], n: int) -> dict[str, pd.DataFrame]:
