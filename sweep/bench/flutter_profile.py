@@ -31,6 +31,8 @@ FLUTTER_PARTS = (
     ("eig", "batch._Solver.eig", "companion-matrix eigensolutions (start, fallback, close roots)"),
     ("track", "batch._Solver.eig_track", "the rest of the eigensolution steps (MAC choice, k updates)"),
     ("speed_eig", "batch._speed_eig", "the rest of the per-speed eigensolution of clashing roots"),
+    ("rigid", "batch._rigid_starts", "the rest of the rigid roots' start (condensed rigid family, the loop's rule)"),
+    ("rigid_qz", "batch._OneProblem.eig", "QZ eigensolutions of the rigid starts left to the loop's own function"),
     ("crossings", "batch._crossings", "the rest of the crossings' search and refinement"),
     ("rest", "", "the rest of solve_pk_batch (prediction, clash checks, damping, curves)"),
 )

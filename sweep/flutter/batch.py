@@ -38,11 +38,16 @@ displacement the air does not resist, fore-aft or lateral translation, plunge,
 roll) stays at p = 0 while its vector remains a null vector of T(0).  The
 rigid-body modes (in-vacuo frequency 0, the multiple root p = 0, whose in-vacuo
 vectors are any basis of their subspace) start at the lowest speed on the roots
-the loop starts them on, by the loop's own function
-(:func:`sweep.flutter.pk._rigid_start`: the neutral roots, the oscillatory rigid
-roots, else the most unstable real one, a divergence), not from their in-vacuo
-vectors: a real pitch root's eigenvector is mostly plunge, its MAC with the
-in-vacuo pitch mode can be below 1e-3, and the MAC choice then fell on p = 0.
+the loop starts them on, by the loop's rule (:func:`sweep.flutter.pk._rigid_start`:
+the neutral roots, the oscillatory rigid roots, else the most unstable real one, a
+divergence), not from their in-vacuo vectors: a real pitch root's eigenvector is
+mostly plunge, its MAC with the in-vacuo pitch mode can be below 1e-3, and the MAC
+choice then fell on p = 0.  The loop takes its candidates from all the eigenvalues
+of the companion matrix at k = 0; here the rigid family of every problem of the
+stack comes at once from the r x r quadratic problem of the rigid coordinates with
+the elastic ones condensed out to second order in p, each root polished by Newton's
+method on the whole T(p) (:func:`_rigid_starts`), and only a problem where one of
+the rule's decisions is too close to call is left to the loop's own function.
 
 Crossings follow :func:`sweep.flutter.pk._crossings` (a zero crossing of g from
 below between two speeds; hard, hump or initial) and are refined between the
@@ -56,6 +61,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import permutations
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -67,7 +73,10 @@ from sweep.flutter.newton import newton_roots
 from sweep.flutter.pk import (
     _PK,
     DUPLICATE_P,
+    HELD_SHARE,
     NEUTRAL_G,
+    NULL_RTOL,
+    OSCILLATORY,
     RIGID_W,
     Crossing,
     FlutterCurves,
@@ -413,13 +422,16 @@ def _predict(P: np.ndarray, V: np.ndarray, i: int, p_prev: np.ndarray) -> np.nda
 def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter):
     """Every root (bi, ...) from its state at the previous speed (p_prev, unit x_prev) to the
     speeds Vs: a neutral root stays; the others by Newton from ``p_guess``; where Newton
-    fails or leaves the eigenvector, the eigensolution step from (x_prev, p_prev, k0)."""
+    fails or leaves the eigenvector, the eigensolution step from (x_prev, p_prev, k0).
+    Returns p, x, k, converged, and which roots were held at p = 0 (a root that Newton took
+    to p = 0 is not one of them: it met a neutral root, which the clash check catches)."""
     N = bi.size
     p = np.zeros(N, dtype=complex)
     x = np.zeros_like(x_prev)
     k = np.zeros(N)
     ok = np.zeros(N, dtype=bool)
     zero = np.abs(p_prev) <= sv.w_tiny[bi]
+    held = np.zeros(N, dtype=bool)
     redo = np.zeros(0, dtype=np.int64)
     if zero.any():  # p = 0 stays a root while T(0) x = K_eff(0) x = 0
         iz = np.nonzero(zero)[0]
@@ -428,6 +440,7 @@ def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter):
         still = res <= 1e-12 * np.maximum(np.abs(Keff).max(axis=(1, 2)), 1.0)
         hold = iz[still]
         p[hold], x[hold], k[hold], ok[hold] = 0.0, x_prev[hold], 0.0, True
+        held[hold] = True
         redo = iz[~still]
     newt = np.nonzero(~zero)[0]
     if newt.size:
@@ -438,7 +451,7 @@ def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter):
     if redo.size:
         pr, xr, kr, okr = sv.eig_track(bi[redo], Vs[redo], k0[redo], x_prev[redo], p_prev[redo], tol, max_iter)
         p[redo], x[redo], k[redo], ok[redo] = pr, xr, kr, okr
-    return p, x, k, ok
+    return p, x, k, ok, held
 
 
 def _speed_eig(sv: _Solver, b_rows: np.ndarray, V: float, refs, p_prev, k0, tol, max_iter):
@@ -584,12 +597,12 @@ def solve_pk_batch(
     for i in range(nv):
         p_guess = _predict(P, V, i, p_prev)
         Vs = np.full(bi.size, V[i])
-        p, x, k, ok = _advance(sv, bi, Vs, p_prev, p_guess, x_prev, k_prev, tol, max_iter)
+        p, x, k, ok, hold = _advance(sv, bi, Vs, p_prev, p_guess, x_prev, k_prev, tol, max_iter)
         p2, x2, k2, ok2 = p.reshape(B, n), x.reshape(B, n, n).transpose(0, 2, 1), k.reshape(B, n), ok.reshape(B, n)
         # that problem's speed by eigensolutions (sweep.flutter.pk's step, every root) where Newton may have
         # left the loop's choice: two roots on one eigenvalue (an iteration jumped), or a root whose
         # previous eigenvector resembles another root's new one more (by over 0.02 in MAC) than its own
-        held = (p2 == 0) & (k2 == 0)
+        held = hold.reshape(B, n)
         scale = np.abs(p2).max(axis=1) + 1.0
         diff = np.abs(p2[:, :, None] - p2[:, None, :]) <= DUPLICATE_P * scale[:, None, None]
         diff &= ~(held[:, :, None] & held[:, None, :])
@@ -684,30 +697,259 @@ class _OneProblem(_PK):
         return p, X
 
 
+#: a reduced-problem rigid root within this of a decision's threshold (share 0.5, OSCILLATORY, NEUTRAL_G,
+#: or a tie in the loop's order) is decided by the loop's own eigensolution instead (:func:`_rigid_starts`)
+AMBIGUOUS = 0.05
+
+
 def _rigid_starts(sv: _Solver, omega: np.ndarray, V0: float, tol: float, start) -> None:
     """The roots of every problem's rigid-body modes (in-vacuo frequency 0) at the lowest speed V0,
     written into the flat starting states ``start`` = (p, x (unit), k) (problem-major, one row per
     root): the roots the per-loading loop starts them on, by its own rule
     (:func:`sweep.flutter.pk._rigid_start`: the neutral roots on the null space of K_eff(0), held
-    at p = 0; the others on the oscillatory rigid roots, else the most unstable real ones, a
-    divergence), each taken :data:`RIGID_START_ITER` substitution steps towards k-consistency (the
-    first Newton iteration at V0 completes it).  The in-vacuo vectors of a multiple root p = 0 are
-    any basis of the rigid subspace: started from them, a rigid root that the air makes real
-    (pitch with a negative static margin) had eigenvectors of MAC below 1e-3 with every
-    candidate, so the nearest eigenvalue, the neutral p = 0, was taken and the root held there
-    at every speed."""
+    at p = 0; the others on the oscillatory rigid roots, most rigid first, else the most unstable
+    real ones, a divergence), made k-consistent at V0 by Newton's method.  The
+    in-vacuo vectors of a multiple root p = 0 are any basis of the rigid subspace: started from
+    them, a rigid root that the air makes real (pitch with a negative static margin) had
+    eigenvectors of MAC below 1e-3 with every candidate, so the nearest eigenvalue, the neutral
+    p = 0, was taken and held at every speed.
+
+    The loop finds the candidates among all 2n eigenvalues of the companion matrix at k = 0 (QZ).
+    Here every problem of the stack at once (:func:`_reduced_rigid_roots`): the 2r roots of the
+    rigid family (r rigid modes) from the rigid block of T(p) = p^2 I + B_eff p + K_eff at k = 0
+    with the elastic block condensed to second order in p (a Schur complement), each polished by
+    Newton's method on the whole T(p) at k = 0 (:func:`sweep.flutter.newton.newton_roots` with
+    c_ref = 0, which holds k at 0), then the loop's rule on them: the kept roots (Im p >= -w_tiny)
+    whose eigenvector has at least half its norm in the rigid subspace and |g| > NEUTRAL_G,
+    oscillatory (|Im p| > OSCILLATORY |p|) ones first by that share, then the real ones by Re p, and
+    the one-to-one MAC assignment to the rigid modes.  A problem where a decision of that rule lies
+    within :data:`AMBIGUOUS` (relative) of its threshold, where a root did not converge or two met,
+    or with fewer candidates than roots to start, is started by the loop's own function on the
+    companion matrix's QZ eigensolution (:class:`_OneProblem`), as before."""
     p0, x0, k0 = start
     n = sv.n
-    has = np.nonzero((omega <= RIGID_W * np.maximum(omega.max(axis=1, keepdims=True), 1.0)).any(axis=1))[0]
+    rig = omega <= RIGID_W * np.maximum(omega.max(axis=1, keepdims=True), 1.0)
+    has = np.nonzero(rig.any(axis=1))[0]
     if has.size == 0:
         return
-    K0, B0 = sv.matrices(has, np.full(has.size, V0), np.zeros(has.size))
-    for j, b in enumerate(has.tolist()):
-        rigid = np.nonzero(omega[b] <= RIGID_W * max(float(omega[b].max()), 1.0))[0]
-        one = _OneProblem(sv, b, V0, (K0[j], B0[j]))
-        ps, Xs, kr, _, _ = _rigid_start(one, V0, np.eye(n)[:, rigid], tol, RIGID_START_ITER)
-        rows = b * n + rigid
-        p0[rows], x0[rows], k0[rows] = ps, Xs.T, kr
+    patterns, which = np.unique(rig[has], axis=0, return_inverse=True)
+    for g_, pattern in enumerate(patterns):
+        bs = has[np.asarray(which).reshape(-1) == g_]
+        rigid = np.nonzero(pattern)[0]
+        ps, Xs, ks, slow = _reduced_rigid_roots(sv, bs, rigid, V0, tol)
+        fast = np.nonzero(~slow)[0]
+        rows = (bs[fast][:, None] * n + rigid[None, :]).reshape(-1)
+        p0[rows] = ps[fast].reshape(-1)
+        x0[rows] = Xs[fast].transpose(0, 2, 1).reshape(-1, n)
+        k0[rows] = ks[fast].reshape(-1)
+        slow_b = bs[slow]
+        if slow_b.size == 0:
+            continue
+        K0, B0 = sv.matrices(slow_b, np.full(slow_b.size, V0), np.zeros(slow_b.size))
+        for j, b in enumerate(slow_b.tolist()):
+            one = _OneProblem(sv, b, V0, (K0[j], B0[j]))
+            ps1, Xs1, kr, _, _ = _rigid_start(one, V0, np.eye(n)[:, rigid], tol, RIGID_START_ITER)
+            rows1 = b * n + rigid
+            p0[rows1], x0[rows1], k0[rows1] = ps1, Xs1.T, kr
+
+
+def _condensed(K0: np.ndarray, B0: np.ndarray, R: np.ndarray, E: np.ndarray):
+    """The coefficients S0, S1, S2 (N, r, r) of S(p) = S0 + S1 p + S2 p^2 + O(p^3), the Schur
+    complement T_RR - T_RE T_EE^-1 T_ER of T(p) = p^2 I + B0 p + K0 on the rigid coordinates R,
+    T_EE^-1 = Z0 + Z1 p + Z2 p^2 + ... (Z0 = K_EE^-1, Z1 = -Z0 B_EE Z0, Z2 = Z0 B_EE Z0 B_EE Z0
+    - Z0 Z0: the Neumann series of (K_EE + p B_EE + p^2 I)^-1), and Z0, Z1, Z2 themselves."""
+    K_ee, B_ee = K0[:, E][:, :, E], B0[:, E][:, :, E]
+    K_re, B_re = K0[:, R][:, :, E], B0[:, R][:, :, E]
+    K_er, B_er = K0[:, E][:, :, R], B0[:, E][:, :, R]
+    Z0 = np.linalg.inv(K_ee)
+    Z0B = Z0 @ B_ee
+    Z1 = -Z0B @ Z0
+    Z2 = Z0B @ Z0B @ Z0 - Z0 @ Z0
+    S0 = K0[:, R][:, :, R] - K_re @ Z0 @ K_er
+    S1 = B0[:, R][:, :, R] - B_re @ Z0 @ K_er - K_re @ Z0 @ B_er - K_re @ Z1 @ K_er
+    S2 = np.eye(R.size) - B_re @ Z0 @ B_er - B_re @ Z1 @ K_er - K_re @ Z1 @ B_er - K_re @ Z2 @ K_er
+    return S0, S1, S2, (Z0, Z1, Z2), (K_er, B_er)
+
+
+def _reduced_rigid_roots(sv: _Solver, bs: np.ndarray, rigid: np.ndarray, V0: float, tol: float):
+    """The loop's rigid start (:func:`sweep.flutter.pk._rigid_start`) of the problems ``bs``, whose
+    rigid modes are ``rigid``, from the condensed rigid family (:func:`_rigid_starts`).  Returns
+    p (N, r), X (N, n, r) unit, k (N, r), and which problems are left to the loop's function
+    (``slow``, N bools; their p, X and k are not to be used)."""
+    n, r, N = sv.n, rigid.size, bs.size
+    E = np.setdiff1d(np.arange(n), rigid)
+    Vs = np.full(N, V0)
+    K0, B0 = sv.matrices(bs, Vs, np.zeros(N))
+    K0 = K0.astype(complex)
+    basis = np.linalg.qr(np.eye(n)[:, rigid].astype(complex))[0]  # as the loop takes it
+    # the neutral roots: the null space of K_eff(0) in the rigid subspace (the loop's SVD, problem by problem)
+    _, sval, Wh = np.linalg.svd(K0 @ basis)
+    null = sval <= NULL_RTOL * np.maximum(np.abs(K0).max(axis=(1, 2)), 1.0)[:, None]
+    need = r - null.sum(axis=1)
+    slow = np.zeros(N, dtype=bool)
+    # the rigid family: 2r roots of S(p) = 0, each polished on the whole T(p) at k = 0
+    with np.errstate(all="ignore"):
+        S0, S1, S2, (Z0, Z1, Z2), (K_er, B_er) = _condensed(K0, B0.astype(complex), rigid, E)
+        A = np.zeros((N, 2 * r, 2 * r), dtype=complex)
+        A[:, :r, r:] = np.eye(r)
+        S2i = np.linalg.inv(S2)
+        A[:, r:, :r] = -S2i @ S0
+        A[:, r:, r:] = -S2i @ S1
+        finite = np.isfinite(A).all(axis=(1, 2))
+        A[~finite] = 0.0
+        seeds, Y = np.linalg.eig(A)  # (N, 2r), (N, 2r, 2r)
+    slow |= ~finite
+    yr = Y[:, :r, :]  # rigid parts of the seeds' vectors, (N, r, 2r)
+    s_ = seeds[:, None, :]
+    ze = -(Z0[:, :, :, None] + Z1[:, :, :, None] * s_[:, :, None] + Z2[:, :, :, None] * s_[:, :, None] ** 2)
+    ker = np.einsum("nej,njs->nes", K_er, yr) + s_ * np.einsum("nej,njs->nes", B_er, yr)
+    xe = np.einsum("nfes,nes->nfs", ze, ker)  # the elastic parts, (N, e, 2r)
+    xs = np.zeros((N, n, 2 * r), dtype=complex)
+    xs[:, rigid] = yr
+    xs[:, E] = xe
+    xs = xs / np.maximum(np.linalg.norm(xs, axis=1, keepdims=True), 1e-300)
+    bb = np.repeat(bs, 2 * r)
+    pn, xn, okn = _newton_k0(sv, bb, V0, seeds.reshape(-1), xs.transpose(0, 2, 1).reshape(-1, n))
+    pn, okn = pn.reshape(N, 2 * r), okn.reshape(N, 2 * r)
+    xn = xn.reshape(N, 2 * r, n).transpose(0, 2, 1)  # (N, n, 2r) unit
+    # a seed that is a root already (without elastic modes the condensation is exact) can leave Newton an
+    # exactly singular T: taken as it is where T(p) x = (p^2 I + p B_eff + K_eff) x = 0 to round-off
+    with np.errstate(all="ignore"):
+        Tx = np.einsum("nij,njs->nis", K0 + 0j, xs) + seeds[:, None, :] * np.einsum("nij,njs->nis", B0 + 0j, xs)
+        Tx += seeds[:, None, :] ** 2 * xs
+        size = np.abs(K0).max(axis=(1, 2))[:, None] + np.abs(seeds) * np.abs(B0).max(axis=(1, 2))[:, None]
+        exact = np.linalg.norm(Tx, axis=1) <= NULL_RTOL * (size + np.abs(seeds) ** 2 + 1.0)
+    exact &= ~okn & np.isfinite(seeds)
+    pn, xn, okn = np.where(exact, seeds, pn), np.where(exact[:, None, :], xs, xn), okn | exact
+    # the neutral roots' copies: p = 0 is a multiple root, which round-off splits (by up to 1e-7 here for
+    # eight-fold), and the loop's tracking step does not take a root whose vector lies in the neutral
+    # roots' span (share above 1 - HELD_SHARE, sweep.flutter.pk._pick), so neither is one a candidate here
+    hb = np.einsum("ij,nkj->nik", basis, Wh.conj()) * null[:, None, :]  # (N, n, r): the null vectors (0: none)
+    held = np.sum(np.abs(np.einsum("nik,nis->nks", hb.conj(), np.where(okn[:, None, :], xn, xs))) ** 2, axis=1)
+    in_held = held >= 1.0 - HELD_SHARE
+    slow |= (~okn & ~in_held).any(axis=1)  # a root not found
+    g = sv.damping(bb, pn.reshape(-1), np.full(bb.size, V0)).reshape(N, 2 * r)
+    live = okn & ~in_held & (np.abs(g) > NEUTRAL_G)
+    share = np.sum(np.abs(xn[:, rigid]) ** 2, axis=1)  # x unit, basis the rigid unit vectors
+    kept = pn.imag >= -sv.w_tiny[bs][:, None]
+    ratio = np.abs(pn.imag) / np.maximum(np.abs(pn), 1e-300)
+    osc = ratio > OSCILLATORY
+    # the decisions of the loop's rule, each away from its threshold, or the loop decides
+    near = okn & ~in_held & (np.abs(np.abs(g) / NEUTRAL_G - 1.0) <= AMBIGUOUS)
+    near |= okn & (np.abs(np.log10(np.maximum(1.0 - held, 1e-300) / HELD_SHARE)) <= 1.0)
+    near |= live & (np.abs(share - 0.5) <= AMBIGUOUS * 0.5)
+    near |= live & (np.abs(ratio / OSCILLATORY - 1.0) <= AMBIGUOUS)
+    near |= live & (np.abs(pn.imag + sv.w_tiny[bs][:, None]) <= AMBIGUOUS * sv.w_tiny[bs][:, None])
+    slow |= near.any(axis=1)
+    scale = np.abs(np.where(okn, pn, 0)).max(axis=1) + 1.0
+    same = np.abs(pn[:, :, None] - pn[:, None, :]) <= DUPLICATE_P * scale[:, None, None]
+    same &= live[:, :, None] & live[:, None, :]
+    same[:, np.arange(2 * r), np.arange(2 * r)] = False
+    slow |= same.any(axis=(1, 2))
+    cand = live & kept & (share >= 0.5)
+    # the loop's order: oscillatory by share (largest first), then real by Re p (largest first)
+    primary = np.where(cand, np.where(osc, 0.0, 1.0), 2.0)
+    secondary = np.where(osc, -share, -pn.real)
+    idx = np.lexsort((secondary, primary), axis=-1)  # (N, 2r), the candidates first, in the loop's order
+    slow |= cand.sum(axis=1) < need
+    # a near tie between the last root taken and the next (the loop would take the first in its QZ order)
+    ar = np.arange(N)
+    last = np.clip(need, 1, 2 * r - 1) - 1
+    sec, prim = secondary[ar[:, None], idx], primary[ar[:, None], idx]
+    a_sec, b_sec, a_pr, b_pr = sec[ar, last], sec[ar, last + 1], prim[ar, last], prim[ar, last + 1]
+    width = np.where(a_pr == 0, AMBIGUOUS * 0.5, AMBIGUOUS * (np.abs(a_sec) + np.abs(b_sec)))
+    slow |= (need > 0) & (a_pr == b_pr) & (a_pr < 2) & (np.abs(a_sec - b_sec) <= width)
+    # the starts, in the loop's order: the neutral ones (p = 0 on the null vectors: the singular values
+    # descend, so the null ones are the last r - need rows of Wh), then the chosen ones
+    j = np.arange(r)[None, :]
+    neutral = j < (r - need)[:, None]  # (N, r): found column j is a neutral root
+    row = np.clip(need[:, None] + j, 0, r - 1)
+    nv = np.einsum("ij,nkj->nik", basis, Wh[ar[:, None], row].conj())  # (N, n, r): basis @ w^H of each
+    nv = nv / np.maximum(np.linalg.norm(nv, axis=1, keepdims=True), 1e-300)
+    pick = idx[ar[:, None], np.clip(j - (r - need)[:, None], 0, 2 * r - 1)]  # (N, r)
+    F = np.where(neutral[:, None, :], nv, xn[ar[:, None], :, pick].transpose(0, 2, 1))
+    Fp = np.where(neutral, 0.0, pn[ar[:, None], pick])
+    Fk = np.zeros((N, r))
+    # the chosen roots made k-consistent at V0 (the loop tracks them there before it assigns them)
+    ib, jc = np.nonzero(~neutral & ~slow[:, None])
+    if ib.size:
+        pk_, xk, kk, okk = sv.newton(bs[ib], np.full(ib.size, V0), Fp[ib, jc], F[ib, :, jc], tol)
+        stay = np.abs(np.sum(np.conj(F[ib, :, jc]) * xk, axis=1)) ** 2 >= MIN_STEP_MAC
+        Fp[ib, jc], F[ib, :, jc], Fk[ib, jc] = pk_, xk, kk
+        slow[ib[~(okk & stay)]] = True
+    # assigned to the rigid modes one to one by MAC (the loop's linear_sum_assignment(-MAC))
+    mac = np.abs(F[:, rigid, :]) ** 2 / (np.sum(np.abs(F) ** 2, axis=1)[:, None, :] + 1e-300)  # (N, mode, found)
+    cols, tie = _assign(mac, neutral)
+    slow |= tie
+    ps = np.take_along_axis(Fp, cols, axis=1)
+    Xs = np.take_along_axis(F, cols[:, None, :], axis=2)
+    return ps, Xs, np.take_along_axis(Fk, cols, axis=1), slow
+
+
+#: an assignment of the rigid roots to the rigid modes within this total MAC of the best is a tie, left to the
+#: loop's own function: both assign k-consistent eigenvectors at the lowest speed, converged to 1e-7 in k (here by
+#: Newton, there by substitution), so their MACs agree to about that; a real margin can be small (a real pitch
+#: root mostly plunge, MAC 0.9997 with plunge, beside the plunge null vector: 6e-4, tests/test_flutter_rigid_roots.py)
+ASSIGN_MARGIN = 1e-5
+#: rigid-mode counts up to this are assigned by trying every permutation, for the whole stack at once
+PERMUTED = 6
+
+
+def _assign(mac: np.ndarray, neutral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The one-to-one assignment of found roots to modes of largest total MAC for each problem of a
+    stack (``mac`` (N, mode, found)): columns (N, r), and where another assignment that gives a
+    non-``neutral`` found root (N, found) another mode is within :data:`ASSIGN_MARGIN` of it in total MAC
+    (there the loop's own function decides; which neutral root goes to which mode does not matter,
+    all are held at p = 0).  Up to :data:`PERMUTED` modes every permutation is tried at once; above,
+    scipy's linear_sum_assignment problem by problem, as the loop does (sweep.flutter.pk._rigid_start)."""
+    N, r, _ = mac.shape
+    if r > PERMUTED:
+        cols = np.stack([linear_sum_assignment(-m)[1] for m in mac]) if N else np.zeros((0, r), dtype=np.int64)
+        return cols, np.zeros(N, dtype=bool)
+    perms = np.array(list(permutations(range(r))), dtype=np.int64)  # (r!, r): mode a takes found perms[., a]
+    total = mac[:, np.arange(r)[None, :], perms].sum(axis=2)  # (N, r!)
+    best = np.argmax(total, axis=1)
+    ar = np.arange(N)
+    inverse = np.argsort(perms, axis=1)  # found j goes to mode inverse[., j]
+    moved = (inverse[None, :, :] != inverse[best][:, None, :]) & ~neutral[:, None, :]  # (N, r!, found)
+    close = total >= total[ar, best][:, None] - ASSIGN_MARGIN
+    tie = (close & moved.any(axis=2)).any(axis=1)
+    return perms[best], tie
+
+
+def _newton_k0(sv: _Solver, b: np.ndarray, V0: float, p0: np.ndarray, x0: np.ndarray):
+    """Newton's method (:func:`sweep.flutter.newton.newton_roots`) on T(p) at k = 0 held
+    (c_ref = 0 in k = |Im p| c / 2V; the aerodynamic damping keeps the real chord), speed V0:
+    the eigenvalues of the companion matrix at k = 0 near p0.  Returns p, x (unit), converged."""
+    if b.size == 0:
+        return np.zeros(0, complex), np.zeros((0, sv.n), complex), np.zeros(0, bool)
+    V = np.full(b.size, V0)
+    rho = sv.rho[b]
+    x0 = np.ascontiguousarray(x0, dtype=complex)
+    with np.errstate(all="ignore"):
+        x0 = x0 / np.maximum(np.linalg.norm(x0, axis=1, keepdims=True), 1e-300)
+    p, x, _, ok, steps = newton_roots(
+        sv.interp.coef,
+        sv.interp.x,
+        np.ascontiguousarray(b, dtype=np.int64),
+        sv.interp.weights(b, V),
+        V,
+        0.5 * rho * V * V,
+        rho * sv.c * V / 4.0,
+        np.ascontiguousarray(sv.K[b]),
+        np.ascontiguousarray(sv.w_tiny[b]),
+        0.0,
+        0.0,
+        P_TOL,
+        NEWTON_ITER,
+        np.ascontiguousarray(p0, dtype=complex),
+        x0,
+    )
+    sv.newton_steps += int(steps.sum())
+    good = ok & np.isfinite(p) & np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(x0), axis=1)
+    x = np.where(good[:, None], x, 0.0)
+    x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
+    return p, x, good
 
 
 def _crossings(sv: _Solver, V, G, F, KK, P, XV, tol, max_iter, refine) -> tuple:
