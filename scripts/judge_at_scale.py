@@ -128,10 +128,14 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=1024)
     ap.add_argument("--judge-only", action="store_true", help="judge an existing copy (a fresh process)")
     ap.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--report-in-process", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--report", action="store_true", help="then time sweep report on it")
     a = ap.parse_args(argv)
     if a.in_process:
         print(json.dumps(judge(a.config, a.out)))
+        return 0
+    if a.report_in_process:
+        print(json.dumps(report(a.config, a.out)))
         return 0
     if not a.judge_only:
         info = build(a.source, a.out, a.loadings, a.batch)
@@ -144,7 +148,49 @@ def main(argv=None) -> int:
     r = subprocess.run(cmd, capture_output=True, text=True, check=False)
     sys.stderr.write(r.stderr)
     print(r.stdout.strip())
+    if r.returncode or not a.report:
+        return r.returncode
+    tables(a.out)
+    cmd = [sys.executable, __file__, "--report-in-process", "--config", str(a.config), "--out", str(a.out)]
+    r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    sys.stderr.write(r.stderr)
+    print(r.stdout.strip())
     return r.returncode
+
+
+def tables(out: Path) -> None:
+    """run.json's ``tables`` of the copy (its folders' manifests, its files' bytes), so that
+    ``sweep report`` verifies the copy as it would a run's own folder."""
+    from sweep.runner.summary import table_checksums
+
+    run = json.loads((out / "run.json").read_text())
+    names = [n for n in run["tables"] if (out / n).exists()]
+    got = table_checksums(out, names)
+    run["tables"] = {k: {"bytes": v.bytes, "sha256": v.sha256, "files": v.files} for k, v in got.items()}
+    (out / "run.json").write_text(json.dumps(run, indent=1))
+
+
+def report(config: Path, out: Path) -> dict:
+    """``sweep report`` of the copy in this process: seconds, peak RSS (MB), page bytes."""
+    from sweep.inputs.config import load_config
+    from sweep.report import write_report
+
+    text = config.read_text()
+    db = (config.parent / "..").resolve() / "databases" / "example-fighter.toml"
+    text = text.replace('name = "example-fighter"', f'name = "{out.name}"\nreports = "{out.parent}"', 1)
+    text = text.replace('database = "databases/example-fighter.toml"', f'database = "{db}"', 1)
+    tmp = out.parent / f"{out.name}.toml"
+    tmp.write_text(text)
+    cfg = load_config(tmp)
+    peak = None
+    from sweep.runner.judge import StagePeak
+
+    peak = StagePeak()
+    t0 = time.perf_counter()
+    page = write_report(cfg)
+    seconds = time.perf_counter() - t0
+    peak.stop()
+    return {"report_s": seconds, "report_peak_rss_mb": peak.mb, "page_bytes": page.stat().st_size}
 
 
 if __name__ == "__main__":

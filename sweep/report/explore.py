@@ -251,6 +251,10 @@ def _vg_specs(vg: pd.DataFrame | None, rows: pd.DataFrame, limits: dict, names_o
     have = set(zip(v["config_id"], v["case"], v["condition"]))
     out = {}
     grouped = {k: g for k, g in v.groupby(["config_id", "case", "condition"], sort=False)}
+    with_curves = pd.MultiIndex.from_frame(rows[["config_id", "case"]].astype(str)).isin(
+        pd.MultiIndex.from_frame(v[["config_id", "case"]]).unique()
+    )
+    rows = rows[with_curves]  # the other (loading, case)s have no curves to show
     for (cid, case), g in rows.groupby(["config_id", "case"], sort=False):
         g = g.sort_values(["margin_percent", "flutter_speed_m_s", "condition"], na_position="last", kind="stable")
         pick = next((r for r in g.to_dict("records") if (cid, case, r["condition"]) in have), None)
@@ -337,15 +341,20 @@ def explorer(
     vg: pd.DataFrame | None,
     bnd: pd.DataFrame | None = None,
     describe=None,
+    total: int | None = None,
 ) -> Explorer:
     """The interactive section for flutter.parquet ``f`` (with the columns ``mechanism_text``
     and ``mechanism_what`` of :func:`mechanisms`), its clearance per loading ``clear``,
     configurations.parquet ``conf`` (indexed by config_id), the station columns, run.json
     ``info``, vg.parquet and boundary.parquet (or None), and ``describe(config_id)``, the
-    loading in words (for the boundary figure)."""
+    loading in words (for the boundary figure).  ``total``: the run's loadings when ``clear``
+    holds only the ones to embed (a large run, :mod:`sweep.report.digest`: the least cleared
+    first, then a sample)."""
     import plotly.graph_objects as go
 
     ids, sampled = embedded(clear)
+    if total is not None and total > len(ids):
+        sampled = True
     pos = pd.Series(np.arange(len(ids)), index=ids)
     f = f.assign(
         config_id=f["config_id"].astype(str),
@@ -433,7 +442,7 @@ def explorer(
         crit = [(str(b), f"failed by {n}") for n, b in CRITERIA.items() if bits & b]
         chips += _chips("crit", "criterion", [("all", "any")] + crit)
     chips += _chips("y", "plot", [("m", "margin [%]"), ("v", "flutter TAS [m/s]"), ("e", "flutter EAS [m/s]")])
-    n_all = len(clear)
+    n_all = len(clear) if total is None else total
     note = (
         f"All {n_all:,} loadings of the run are here."
         if not sampled

@@ -31,6 +31,7 @@ import pandas as pd
 from sweep import __version__
 from sweep.errors import InputError
 from sweep.records import CheckVerdict, RecordError, RunRecord
+from sweep.report.digest import digest, is_large
 
 __all__ = ["write_report", "key_modes"]
 
@@ -243,10 +244,23 @@ class _Page:
         return _Raw(f'<code>{_E(str(cid))}</code><br><span class="load">{_E(self.loading(cid))}</span>')
 
 
-def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, sec: dict) -> None:
-    """The clean, spread, mass and station sections of one case."""
+def _case(
+    page: _Page,
+    cfg,
+    case: str,
+    clean: pd.DataFrame,
+    long: pd.DataFrame,
+    sec: dict,
+    modes: pd.DataFrame | None = None,
+    solved: int | None = None,
+) -> None:
+    """The clean, spread, mass and station sections of one case.  A large run
+    (:mod:`sweep.report.digest`) gives ``modes``, per label its count, min, max and the
+    loadings at the two over every loading, and ``solved``; ``long`` is then the labelled
+    rows of the loadings the page shows, which the medians and the figures are of."""
     conf, stations = page.conf, page.stations
-    solved = long["config_id"].nunique()
+    shown = long["config_id"].nunique()
+    solved = shown if solved is None else solved
     sec["clean"].append(
         f"<div><h3>{_E(case)}</h3>"
         + _table(
@@ -256,7 +270,7 @@ def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, 
         + "</div>"
     )
     elastic_all = clean.loc[~clean["rigid"], "label"].tolist()
-    present = set(long["label"].unique())
+    present = set(long["label"].unique()) | (set() if modes is None else set(modes.index))
     elastic = [lab for lab in elastic_all if lab in present]
     if not elastic:
         msg = (
@@ -271,6 +285,10 @@ def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, 
         k: long.loc[getattr(g["frequency_hz"], k)(), ["label", "config_id"]].set_index("label")["config_id"]
         for k in ("idxmin", "idxmax")
     }
+    if modes is not None:  # every loading's count and extremes; the medians are of the shown ones
+        st = st.reindex(modes.index)
+        st["count"], st["min"], st["max"] = modes["count"], modes["min"], modes["max"]
+        ext = {"idxmin": modes["argmin"], "idxmax": modes["argmax"]}
     cf = clean.set_index("label")["frequency_hz"]
     rows = [
         (
@@ -289,6 +307,11 @@ def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, 
         for lab in elastic
     ]
     data = {lab: d.to_numpy() for lab, d in g["frequency_hz"] if lab in cf.index}
+    of = ""
+    if modes is not None:  # the shown loadings' frequencies with every loading's extremes (the whiskers)
+        ext_hz = {lab: np.array([modes.at[lab, "min"], modes.at[lab, "max"]]) for lab in elastic}
+        data = {lab: np.append(data.get(lab, np.zeros(0)), ext_hz[lab]) for lab in elastic}
+        of = f" Boxes, medians and MAC: the {shown:,} loadings shown on this page; whiskers: every loading."
     b64 = _figure(
         _draw_spread(data, cf, elastic, case, page.rng),
         10.5,
@@ -302,7 +325,7 @@ def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, 
             b64,
             f"frequency spread, {case}",
             f"{case}: one row per aircraft mode (clean label, tracked by mass-weighted MAC); "
-            f"grey dots: up to {STRIP} loadings drawn at random (seed {SEED}); orange diamond: the clean aircraft.",
+            f"grey dots: up to {STRIP} loadings drawn at random (seed {SEED}); orange diamond: the clean aircraft.{of}",
         )
         + _table(
             [
@@ -363,11 +386,16 @@ def _case(page: _Page, cfg, case: str, clean: pd.DataFrame, long: pd.DataFrame, 
             out.append([s, store, int(n[store])] + cells)
     sec["station"].append(
         f"<h3>{_E(case)}</h3>"
+        + ("" if modes is None else f'<p class="note">Over the {len(wide):,} loadings shown on this page.</p>')
         + _table(["station", "store", "loadings"] + [f"{k}: median [Hz] (vs station empty)" for k in keys], out)
     )
 
 
-def _checks_html(page: _Page, cfg, allv: pd.DataFrame, stats: tuple[CheckVerdict, ...], path: Path) -> str:
+def _checks_html(
+    page: _Page, cfg, allv: pd.DataFrame, stats: tuple[CheckVerdict, ...], path: Path, streamed: bool = False
+) -> str:
+    """The checks' verdicts and each one's worst violations.  ``streamed``: ``allv`` holds
+    only the worst rows of each check (a large run); the counts are run.json's."""
     rows = []
     for c in cfg.checks:
         mine = [x for x in stats if x.check == c.name]
@@ -383,8 +411,9 @@ def _checks_html(page: _Page, cfg, allv: pd.DataFrame, stats: tuple[CheckVerdict
             rows.append([c.name, s.criterion, s.case, s.judged, nj, s.violations, s.loadings, worst, verdict])
         if not mine:
             rows.append([c.name, c.criterion(), ", ".join(c.cases or ()), 0, "case not in this run", 0, 0, "-", "-"])
+    total = sum(x.violations for x in stats) if streamed else len(allv)
     html_ = (
-        f"<p>{len(allv)} violation(s) in all, every one in <code>{_E(str(path))}</code>. A loading in which a check's "
+        f"<p>{total} violation(s) in all, every one in <code>{_E(str(path))}</code>. A loading in which a check's "
         "mode was not "
         f"tracked is not judged; the margin is negative by as much as the limit is missed.</p>"
         + _table(
@@ -422,7 +451,8 @@ def _checks_html(page: _Page, cfg, allv: pd.DataFrame, stats: tuple[CheckVerdict
             )
             for x in shown.itertuples()
         ]
-        html_ += f"<h3>{_E(c.name)}: {len(v)} violation(s), the {len(shown)} worst shown</h3>" + _table(
+        count = sum(x.violations for x in stats if x.check == c.name) if streamed else len(v)
+        html_ += f"<h3>{_E(c.name)}: {count} violation(s), the {len(shown)} worst shown</h3>" + _table(
             [
                 "case",
                 "loading",
@@ -531,9 +561,13 @@ def _mode_text(mode, mech) -> str:
     return "-" if mode is None or pd.isna(mode) else f"mode {int(mode)} (unlabelled)"
 
 
-def _flutter_html(page: _Page, out: Path, info: RunRecord, f: pd.DataFrame | None, rigid: int) -> str:
+def _flutter_html(
+    page: _Page, out: Path, info: RunRecord, f: pd.DataFrame | None, rigid: int, streamed: bool = False
+) -> str:
     """The flutter section: what was solved, the lowest flutter speeds, and the flutter
-    audit against the direct solution.  ``f`` carries ``mechanism_text``."""
+    audit against the direct solution.  ``f`` carries ``mechanism_text``.  ``streamed``: ``f``
+    holds the rows of the shown loadings and of the lowest flutter speeds (a large run); the
+    counts are run.json's, over every row."""
     fl = info.flutter
     if f is None or fl is None:
         return (
@@ -551,12 +585,16 @@ def _flutter_html(page: _Page, out: Path, info: RunRecord, f: pd.DataFrame | Non
         f"store aerodynamics neglected. {len(found):,} have a crossing in the range"
     )
     nc = int(f["cleared"].eq(False).sum())
+    if streamed:  # run.json's counts, over every row
+        text = text.replace(f"{len(f):,} loading-case-conditions", f"{fl.rows:,} loading-case-conditions", 1)
+        text = text.replace(f"{len(found):,} have a crossing", f"{fl.with_crossing:,} have a crossing", 1)
+        nc = fl.not_cleared
     if f["cleared"].notna().any():
         text += (
             f'; {nc:,} are <span class="{"bad" if nc else "good"}">not cleared</span> '
             "(flutter below the condition's clearance speed)"
         )
-    failed = int((f["status"] != "ok").sum())
+    failed = fl.failed if streamed else int((f["status"] != "ok").sum())
     text += "." + (f' <span class="bad">{failed} failed</span> (see the status column).' if failed else "") + "</p>"
     if f.empty:
         return text
@@ -666,11 +704,13 @@ def _flutter_audit_html(page: _Page, out: Path, info: RunRecord) -> str:
 
 
 def _clearance_html(
-    page: _Page, info: RunRecord, f: pd.DataFrame | None, clear: pd.DataFrame | None, nviol: int
+    page: _Page, info: RunRecord, f: pd.DataFrame | None, clear: pd.DataFrame | None, nviol: int, dg=None
 ) -> str:
     """The clearance section: the verdict per loading (cleared only when cleared in every
     case and at every condition), the conditions, the least-cleared loadings and flutter by
-    station store.  ``clear`` carries ``mechanism_text`` (of its critical row)."""
+    station store.  ``clear`` carries ``mechanism_text`` (of its critical row).  ``dg``: a
+    large run's :class:`~sweep.report.digest.Digest`, whose aggregates are over every loading
+    (``f`` and ``clear`` then hold the shown loadings only)."""
     if f is None or clear is None or info.flutter is None:
         return '<p class="note">No flutter in this run, hence no clearance: add a <code>[flutter]</code> table.</p>'
     n = len(clear)
@@ -679,8 +719,12 @@ def _clearance_html(
         int(clear["cleared"].eq(False).sum()),
         int(clear["cleared"].isna().sum()),
     )
+    ncase, ncond = f["case"].nunique(), f["condition"].nunique()
+    if dg is not None:
+        n, yes, no = dg.loadings, info.flutter.loadings_cleared, info.flutter.loadings_not_cleared
+        unk, ncase, ncond = n - yes - no, len(info.cases), len(dg.conditions)
     text = (
-        f"<p>{n:,} loadings solved for flutter in {f['case'].nunique()} case(s) at {f['condition'].nunique()} flight "
+        f"<p>{n:,} loadings solved for flutter in {ncase} case(s) at {ncond} flight "
         f"condition(s). A loading is cleared only when no root goes unstable below the clearance speed in any case "
         f'at any condition: <span class="good">{yes:,} cleared</span>, '
         f'<span class="{"bad" if no else "good"}">{no:,} not cleared</span>'
@@ -692,11 +736,30 @@ def _clearance_html(
         "the placement checks.</p>"
     )
     crow = []
+    agg = None if dg is None else dg.conditions.set_index("condition")
     for c in info.flutter.conditions:
+        alt = "-" if c.altitude_m is None else f"{c.altitude_m:.0f}"
+        if agg is not None:
+            a = agg.loc[c.name] if c.name in agg.index else None
+            hit_v = None if a is None or not np.isfinite(a["v_min"]) else float(a["v_min"])
+            crow.append(
+                (
+                    c.name,
+                    _f(c.mach, "g"),
+                    _f(c.density_kg_m3, ".4f"),
+                    alt,
+                    _f(c.clearance_speed_m_s, ".1f"),
+                    0 if a is None else int(a["rows"]),
+                    0 if a is None else int(a["hit"]),
+                    0 if a is None else int(a["not_cleared"]),
+                    "-" if hit_v is None else _f(hit_v, ".1f"),
+                    "-" if hit_v is None or a is None else page.where(a["at"]),
+                )
+            )
+            continue
         g = f[f["condition"].astype(str) == c.name]
         hit = g.dropna(subset=["flutter_speed_m_s"])
         lo = hit.loc[hit["flutter_speed_m_s"].idxmin()] if len(hit) else None
-        alt = "-" if c.altitude_m is None else f"{c.altitude_m:.0f}"
         crow.append(
             (
                 c.name,
@@ -757,9 +820,22 @@ def _clearance_html(
         rows,
         "wide",
     )
-    joined = clear.set_index("config_id").join(page.conf[page.stations])
     srow = []
-    for s_ in page.stations:
+    if dg is not None:  # over every loading (sweep.report.digest: medians from 0.05 % bins)
+        for r in dg.stations.itertuples():
+            srow.append(
+                (
+                    r.station,
+                    r.store,
+                    r.loadings,
+                    r.not_cleared,
+                    _f(r.v_min if np.isfinite(r.v_min) else None, ".1f"),
+                    _f(r.margin_median if np.isfinite(r.margin_median) else None, "+.1f"),
+                    _f(r.margin_min if np.isfinite(r.margin_min) else None, "+.1f"),
+                )
+            )
+    joined = clear.set_index("config_id").join(page.conf[page.stations]) if dg is None else clear.iloc[:0]
+    for s_ in page.stations if dg is None else ():
         for store, g in joined.groupby(s_, observed=True):
             srow.append(
                 (
@@ -799,6 +875,16 @@ def _flutter_tables(out: Path) -> tuple[pd.DataFrame | None, pd.DataFrame | None
     if not fpath.exists() or not cpath.exists():
         return None, None
     return pd.read_parquet(fpath), pd.read_parquet(cpath)
+
+
+def _flutter_violations(path: Path) -> int:
+    """The rows of violations.parquet of type flutter, counted one row group at a time."""
+    import pyarrow.parquet as pq
+
+    n = 0
+    for b in pq.ParquetFile(path).iter_batches(batch_size=65_536, columns=["type"]):
+        n += int((b.column(0).to_pandas().astype(str) == "flutter").sum())
+    return n
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -871,7 +957,8 @@ def _with_mechanisms(fpath: Path, fl: pd.DataFrame, clear: pd.DataFrame) -> tupl
     keys = pd.MultiIndex.from_frame(fl[["config_id", "case", "condition"]])
     need = fl["config_id"].isin(set(embedded(clear)[0])).to_numpy() | keys.isin(crit)
     sub = fl[need & fl["flutter_speed_m_s"].notna().to_numpy()]
-    m = mechanisms(sub, _modes_for(fpath, sub))
+    words = "mechanism" in sub and sub["mechanism"].notna().any()  # the run's words: no modes needed
+    m = mechanisms(sub, None if words else _modes_for(fpath, sub))
     fl["mechanism_text"] = m["text"].reindex(fl.index)
     fl["mechanism_what"] = m["what"].reindex(fl.index)
     hit = fl.set_index(["config_id", "case", "condition"])[["mechanism_text", "mechanism_what"]].reindex(crit)
@@ -895,11 +982,18 @@ def write_report(cfg, *, figures: str | Path | None = None) -> Path:
     vpath = _need(out / "violations.parquet", cfg)
     info = _read_run(run_json, cfg)
     _verify_datasets(out, info)
-    conf = pd.read_parquet(cpath).set_index("config_id")
     stations = station_columns(cpath)
     apath = out / "audit.parquet"
     audit = pd.read_parquet(apath) if apath.exists() else None
     cases = list(info.cases)
+    dg = None
+    if is_large(out):  # partitioned: every table streamed once (sweep.report.digest)
+        from sweep.report.explore import MAX_LOADINGS
+
+        dg = digest(out, info, stations, cases, shown_max=MAX_LOADINGS, top=TOP, worst=SHOWN)
+        conf = dg.conf
+    else:
+        conf = pd.read_parquet(cpath).set_index("config_id")
     page = _Page(conf, stations, {})
     sec: dict[str, list[str]] = {k: [] for k in ("clean", "spread", "mass", "station")}
     audit_labels = []
@@ -915,8 +1009,12 @@ def write_report(cfg, *, figures: str | Path | None = None) -> Path:
             }
         )
         rigid[case] = int(clean["rigid"].sum())
-        long = _read_case(fpath, case)
-        _case(page, cfg, case, clean, long, sec)
+        if dg is None:
+            long = _read_case(fpath, case)
+            _case(page, cfg, case, clean, long, sec)
+        else:
+            long = dg.labelled[case]
+            _case(page, cfg, case, clean, long, sec, dg.modes[case], dg.solved[case])
         if audit is not None:
             a = long[long["config_id"].isin(set(audit["config_id"]))]
             audit_labels.append(
@@ -930,10 +1028,14 @@ def write_report(cfg, *, figures: str | Path | None = None) -> Path:
                 )
             )
         del long
-    violations = pd.read_parquet(vpath)
-    flutter_rows = violations["type"].astype(str) == "flutter"
-    allv, nfv = violations[~flutter_rows], int(flutter_rows.sum())
-    fl, clear = _flutter_tables(out)
+    if dg is None:
+        violations = pd.read_parquet(vpath)
+        flutter_rows = violations["type"].astype(str) == "flutter"
+        allv, nfv = violations[~flutter_rows], int(flutter_rows.sum())
+        fl, clear = _flutter_tables(out)
+    else:
+        allv, nfv = dg.violations, _flutter_violations(vpath)
+        fl, clear = dg.flutter, (dg.clear if dg.flutter is not None else None)
     if audit is not None:
         audit = (
             audit.merge(pd.concat(audit_labels), on=["config_id", "case", "mode"], how="left")
@@ -946,10 +1048,21 @@ def write_report(cfg, *, figures: str | Path | None = None) -> Path:
 
         fl, clear = _with_mechanisms(fpath, fl, clear)
         vgp, bp = out / "vg.parquet", out / "boundary.parquet"
-        bnd = pd.read_parquet(bp) if bp.exists() else None
+        if dg is None:
+            bnd = pd.read_parquet(bp) if bp.exists() else None
+        else:
+            bnd = dg.boundary
         fl = with_boundary(fl, bnd)
         ex = explorer(
-            fl, clear, conf, stations, info, pd.read_parquet(vgp) if vgp.exists() else None, bnd, page.loading
+            fl,
+            clear,
+            conf,
+            stations,
+            info,
+            pd.read_parquet(vgp) if vgp.exists() else None,
+            bnd,
+            page.loading,
+            total=None if dg is None else dg.loadings,
         )
         explore_html = ex.html
         if ex.sampled:
@@ -990,16 +1103,16 @@ def write_report(cfg, *, figures: str | Path | None = None) -> Path:
             f"{_E(str(cfg.path))}</code> again to judge the current config's.</p>"
         )
     )
-    top = summary_html(cfg, info, run_json, fl, clear, page.loading, info.checks, _criterion(bnd))
+    top = summary_html(cfg, info, run_json, fl, clear, page.loading, info.checks, _criterion(bnd), dg)
     links = " ".join(f'<a href="{_E(p.name)}">{_E(p.name)}</a>' for p in sorted(out.glob("*.parquet")))
 
     def fold(body: str, what: str) -> str:
         return f"<details><summary>{_E(what)}</summary>{body}</details>"
 
     parts = [
-        ("clearance", "Flutter clearance", _clearance_html(page, info, fl, clear, nfv)),
-        ("flutter", "Flutter", _flutter_html(page, out, info, fl, min(rigid.values(), default=0))),
-        ("checks", "Frequency-placement checks", _checks_html(page, cfg, allv, info.checks, vpath)),
+        ("clearance", "Flutter clearance", _clearance_html(page, info, fl, clear, nfv, dg)),
+        ("flutter", "Flutter", _flutter_html(page, out, info, fl, min(rigid.values(), default=0), dg is not None)),
+        ("checks", "Frequency-placement checks", _checks_html(page, cfg, allv, info.checks, vpath, dg is not None)),
         ("audit", "Audit against the direct solution", _audit_html(page, audit, info)),
         ("run", "What was run", stale + _table(["item", "value"], run_rows)),
         ("clean", "Clean aircraft modes", '<div class="side">' + "".join(sec["clean"]) + "</div>"),

@@ -156,6 +156,39 @@ def _verdict_table(f: pd.DataFrame, limits: dict) -> str:
     return f'<table class="tight"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
+def _verdict_rows(v: pd.DataFrame, limits: dict) -> str:
+    """:func:`_verdict_table` from a large run's aggregates (:class:`sweep.report.digest.Digest`
+    ``verdicts``: per (case, condition) rows, not cleared, cleared, no verdict, the rows
+    failing each criterion, the lowest flutter speed and the density)."""
+    from sweep.report.explore import CRITERIA
+
+    rows = []
+    for r in v.itertuples():
+        lim = limits.get(r.condition)
+        bits = r.bits if isinstance(r.bits, dict) else {}
+        failed = ", ".join(f"{name} {_n(bits[b])}" for name, b in CRITERIA.items() if bits.get(b)) or "-"
+        rows.append(
+            "<tr>"
+            f"<td>{_E(r.case)}</td><td>{_E(r.condition)}</td>"
+            + (
+                f'<td class="num">{lim:.1f} TAS ({lim * np.sqrt(r.rho / 1.225):.1f} EAS)</td>'
+                if lim is not None
+                else "<td>-</td>"
+            )
+            + f'<td class="num">{_n(r.rows)}</td>'
+            f'<td class="num bad">{_n(r.not_cleared)}</td>'
+            f'<td class="num good">{_n(r.cleared)}</td>'
+            f'<td class="num">{_n(r.no_verdict)}</td>'
+            f"<td>{_E(failed)}</td>"
+            f'<td class="num">{"-" if not np.isfinite(r.v_min) else f"{r.v_min:.1f}"}</td></tr>'
+        )
+    head = (
+        "<tr><th>case</th><th>condition</th><th>clearance speed [m/s]</th><th>loadings</th><th>not cleared</th>"
+        "<th>cleared</th><th>no verdict</th><th>failed by</th><th>lowest V<sub>f</sub> [m/s TAS]</th></tr>"
+    )
+    return f'<table class="tight"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
+
+
 def summary_html(
     cfg,
     info: RunRecord,
@@ -165,15 +198,20 @@ def summary_html(
     describe,
     checks: tuple[CheckVerdict, ...],
     criterion: str | None = None,
+    dg=None,
 ) -> str:
     """The summary block.  ``f``: flutter.parquet with a ``mechanism_text`` column (None
     without flutter); ``clear``: clearance per loading; ``describe(config_id)``: the
     loading in words; ``checks``: per placement check and case its counts; ``criterion``:
-    the clearance criterion in words (default: the fixed conditions' clearance speed)."""
+    the clearance criterion in words (default: the fixed conditions' clearance speed).
+    ``dg``: a large run's :class:`~sweep.report.digest.Digest` (``f`` and ``clear`` then hold
+    the shown loadings, least cleared first; the counts and groups are the digest's)."""
     parts = []
     if f is not None and clear is not None and len(clear):
         n = len(clear)
         no, yes = int(clear["cleared"].eq(False).sum()), int(clear["cleared"].eq(True).sum())
+        if dg is not None and info.flutter is not None:
+            n, no, yes = dg.loadings, info.flutter.loadings_not_cleared, info.flutter.loadings_cleared
         unk = n - no - yes
         crit = criterion or (
             "flutter speed at least the condition's clearance speed (true airspeed) in every case and condition"
@@ -185,16 +223,19 @@ def summary_html(
             + f'</p><p class="crit">Criterion: {_E(str(crit))}.</p>'
         )
         limits = {c.name: c.clearance_speed_m_s for c in (info.flutter.conditions if info.flutter else ())}
-        parts.append(big + _verdict_table(f, limits))
+        parts.append(big + (_verdict_table(f, limits) if dg is None else _verdict_rows(dg.verdicts, limits)))
         # what flutters: the critical rows of the loadings not cleared
-        keyed = f.assign(config_id=f["config_id"].astype(str), case=f["case"].astype(str))
-        cr = clear[clear["cleared"].eq(False)][["config_id", "critical_case", "critical_condition"]].astype(str)
-        rows = keyed.merge(
-            cr,
-            left_on=["config_id", "case", "condition"],
-            right_on=["config_id", "critical_case", "critical_condition"],
-        )
-        grp = flutter_groups(rows)
+        if dg is None:
+            keyed = f.assign(config_id=f["config_id"].astype(str), case=f["case"].astype(str))
+            cr = clear[clear["cleared"].eq(False)][["config_id", "critical_case", "critical_condition"]].astype(str)
+            rows = keyed.merge(
+                cr,
+                left_on=["config_id", "case", "condition"],
+                right_on=["config_id", "critical_case", "critical_condition"],
+            )
+            grp = flutter_groups(rows)
+        else:
+            grp = dg.groups
         if len(grp):
             items = "".join(
                 f"<li><b>{_n(r.loadings)}</b> loadings: {_E(r.what)}, {r.f_min:.2f}"
