@@ -97,6 +97,9 @@ FLUTTER_COLUMNS = (
     "status",
 )
 
+#: rows a streamed output table gathers before it writes them as one row group
+ROW_GROUP = 65_536
+
 #: clearance.parquet's order (most critical first), the one the least-cleared lists keep
 _ORDER = ["margin_percent", "flutter_speed_m_s", "config_id"]
 
@@ -205,21 +208,41 @@ class _Out:
         self.path, self.schema, self.build, self.empty = path, schema, build, empty
         self.writer = StreamWriter(path, schema) if streaming else None
         self.held: list[pd.DataFrame] = []
+        self.pending: list = []
+        self.pending_rows = 0
         self.rows = 0
 
     def add(self, df: pd.DataFrame) -> None:
         if not len(df):
             return
         self.rows += len(df)
-        if self.writer is not None:
-            self.writer.write(self.build(df))
-        else:
+        if self.writer is None:
             self.held.append(df)
+            return
+        self.pending.append(self.build(df))
+        self.pending_rows += len(df)
+        if self.pending_rows >= ROW_GROUP:
+            self._flush()
+
+    def _flush(self) -> None:
+        """The pending groups' rows as one row group: the writer keeps every row group's
+        metadata until it closes, so few large ones keep that small at 10^7 loadings."""
+        import pyarrow as pa
+
+        if self.pending and self.writer is not None:
+            t = (
+                pa.concat_tables(self.pending, promote_options="permissive")
+                if len(self.pending) > 1
+                else self.pending[0]
+            )
+            self.writer.write(t)
+        self.pending, self.pending_rows = [], 0
 
     def close(self) -> None:
         from sweep.io.results import write_table
 
         if self.writer is not None:
+            self._flush()
             self.writer.close()
             return
         df = (
