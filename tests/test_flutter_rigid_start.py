@@ -138,3 +138,72 @@ def test_a_stack_of_condensed_and_loop_started_problems_is_the_loops(monkeypatch
             np.testing.assert_allclose(fast.eigenvalues[b], loop.eigenvalues, rtol=0, atol=1e-9 * scale)
             assert [(c.root, c.kind) for c in fast.crossings[b]] == [(c.root, c.kind) for c in loop.crossings]
     assert len(loop_calls) == 4  # half of the eight problems went to the loop's function
+
+
+# Real roots (sweep.flutter.pk.is_real: |Im p| <= OSCILLATORY |p|).  With structural damping (1 + i g) K no
+# root is exactly real: the divergent pitch root of the body takes Im p of about 1e-3 |p| from its coupling
+# with the damped elastic modes, below the axis for some seeds and above it for others.  Taken as an
+# oscillatory root its g = 2 Re(p) / Im(p) came out in the thousands, and below the axis it was dropped as a
+# mirror image, so that the start fell on another root and the divergence went unreported.
+@pytest.mark.parametrize("fore_aft", [False, True])
+def test_a_divergence_with_structural_damping_is_a_real_root_either_side_of_the_axis(fore_aft):
+    g_s = 0.03
+    nr = 3 if fore_aft else 2
+    pitch = nr - 1
+    signs = set()
+    for seed in range(4):
+        omega, Q = body(2e-3, seed, fore_aft)
+        fast = solve_pk_batch(omega[None], KS, Q[None], CHORD, RHO, SPEEDS, g_s)
+        loop = solve_pk(modal_problem(omega, KS, Q, CHORD, g_s), RHO, SPEEDS)
+        for name, P, G, F, crossings in (
+            ("fast", fast.eigenvalues[0], fast.damping[0], fast.frequency_hz[0], fast.crossings[0]),
+            ("loop", loop.eigenvalues, loop.damping, loop.frequency_hz, loop.crossings),
+        ):
+            p0 = P[0, pitch]
+            # the unstable real root of the pitch family, an eigenvalue of the companion matrix (with g_s: its
+            # K is complex, so written out here with (1 + i g_s) K)
+            assert p0.real > 0 and abs(p0.imag) <= 1e-2 * abs(p0), (name, seed, p0)
+            n = omega.size
+            M = np.zeros((2 * n, 2 * n), dtype=complex)
+            M[:n, n:] = np.eye(n)
+            M[n:, :n] = -((1 + 1j * g_s) * np.diag(omega**2) - 0.5 * RHO * SPEEDS[0] ** 2 * Q[0].real)
+            M[n:, n:] = (RHO * CHORD * SPEEDS[0] / 4.0) * (Q[1].imag - Q[0].imag) / (KS[1] - KS[0])
+            assert np.abs(np.linalg.eigvals(M) - p0).min() <= 1e-8 * abs(p0)
+            # reported as a real root: frequency 0 and g = Re(p) c / V, not 2 Re(p) / Im(p)
+            assert F[0, pitch] == 0.0
+            assert G[0, pitch] == pytest.approx(p0.real * CHORD / SPEEDS[0], rel=1e-12)
+            assert 0 < G[0, pitch] < 0.1
+            # an "initial" crossing of that root at frequency 0 and k = 0: a divergence
+            first = crossings[0]
+            assert (first.root, first.kind, first.speed_m_s, first.frequency_hz, first.k) == (
+                pitch,
+                "initial",
+                SPEEDS[0],
+                0.0,
+                0.0,
+            )
+            signs.add(bool(p0.imag < 0))
+        np.testing.assert_allclose(
+            fast.eigenvalues[0], loop.eigenvalues, rtol=0, atol=1e-9 * abs(loop.eigenvalues).max()
+        )
+        assert [(c.root, c.kind) for c in fast.crossings[0]] == [(c.root, c.kind) for c in loop.crossings]
+    assert signs == {True, False}  # roots below the axis and above it
+
+
+def test_an_aeroelastic_divergence_crossing_has_frequency_0_at_the_closed_form_speed():
+    """One mode (omega = 10 rad/s) in air with a negative aerodynamic stiffness and strong damping,
+    Q = a + i k d (a > 0, d < 0): T(p) = p^2 - (rho c V / 4) d p + omega^2 - (rho V^2 / 2) a, both
+    roots real at every speed here, the one nearer 0 crossing it where the stiffness vanishes,
+    V_D = sqrt(2 omega^2 / (rho a)) (the static divergence speed): a "hard" crossing of a root real
+    on both sides, reported at frequency 0 and k = 0, in the loop and the fast path."""
+    w, a, d = 10.0, 0.01, -2.0
+    ks = np.array([0.0, 0.1, 0.3, 1.0])
+    Q = (a + 1j * d * ks)[:, None, None]
+    V = np.linspace(50.0, 200.0, 16)
+    v_d = np.sqrt(2.0 * w * w / (RHO * a))
+    fast = solve_pk_batch(np.array([[w]]), ks, Q[None], CHORD, RHO, V).crossings[0]
+    loop = solve_pk(modal_problem([w], ks, Q, CHORD), RHO, V).crossings
+    for crossings in (fast, loop):
+        (c,) = crossings
+        assert (c.root, c.kind, c.frequency_hz, c.k) == (0, "hard", 0.0, 0.0)
+        assert c.speed_m_s == pytest.approx(v_d, rel=1e-9)

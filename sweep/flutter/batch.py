@@ -81,6 +81,7 @@ from sweep.flutter.pk import (
     Crossing,
     FlutterCurves,
     _rigid_start,
+    is_real,
     mach_weights,
     upward_crossings,
 )
@@ -270,13 +271,16 @@ class _Solver:
         self.eigensolutions = 0
         self.newton_steps = 0
 
+    def real(self, b: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Whether the roots p of problems b are real (sweep.flutter.pk.is_real: frequency 0, k = 0)."""
+        return is_real(p, self.w_tiny[b])
+
     def k_of(self, b: np.ndarray, p: np.ndarray, V: np.ndarray) -> np.ndarray:
-        w = np.abs(p.imag)
-        return np.where(w <= self.w_tiny[b], 0.0, w * self.c / (2.0 * V))
+        return np.where(self.real(b, p), 0.0, np.abs(p.imag) * self.c / (2.0 * V))
 
     def damping(self, b: np.ndarray, p: np.ndarray, V: np.ndarray) -> np.ndarray:
         w = np.abs(p.imag)
-        real = w <= self.w_tiny[b]
+        real = self.real(b, p)
         return np.where(real, p.real * self.c / V, 2.0 * p.real / np.where(real, 1.0, w))
 
     def matrices(self, b: np.ndarray, V: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +303,7 @@ class _Solver:
 
     def eig(self, b: np.ndarray, V: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Eigenvalues (N, 2n), unit eigenvectors' displacement parts (N, n, 2n) of the
-        companion matrices, and which roots are kept (Im p >= -w_tiny), as sweep.flutter.pk does."""
+        companion matrices, and which roots are kept (Im p >= -w_tiny, or real), as sweep.flutter.pk does."""
         Keff, Beff = self.matrices(b, V, k)
         n = self.n
         A = np.zeros((b.size, 2 * n, 2 * n), dtype=complex)
@@ -310,12 +314,13 @@ class _Solver:
         self.eigensolutions += b.size
         X = X[:, :n, :]
         X = X / np.maximum(np.linalg.norm(X, axis=1, keepdims=True), 1e-300)
-        return p, X, p.imag >= -self.w_tiny[b][:, None]
+        return p, X, (p.imag >= -self.w_tiny[b][:, None]) | is_real(p, self.w_tiny[b][:, None])
 
-    def eig_track(self, b, V, k0, ref, p_prev, tol, max_iter):
+    def eig_track(self, b, V, k0, ref, p_prev, tol, max_iter, held=None):
         """The per-loading loop's step (sweep.flutter.pk._track) for every (b, root) given:
         eigensolution at k, the root chosen by MAC with ``ref`` (within 0.02 of the best,
-        the nearest to ``p_prev``), k updated, until k is consistent.  After the first
+        the nearest to ``p_prev``; not one of the held neutral roots, ``held``: :func:`_pick`),
+        k updated, until k is consistent.  After the first
         eigensolution the chosen root is polished by Newton's method (k-consistency
         included); where that fails or leaves the chosen eigenvector, the eigensolutions go on."""
         N = b.size
@@ -330,7 +335,7 @@ class _Solver:
                 break
             bb, VV = b[live], V[live]
             p, X, keep = self.eig(bb, VV, k[live])
-            j = _pick(p, X, keep, ref[live], p_prev[live])
+            j = _pick(p, X, keep, ref[live], p_prev[live], None if held is None else held[live])
             rows = np.arange(live.size)
             pj, xj = p[rows, j], X[rows, :, j]
             k_new = self.k_of(bb, pj, VV)
@@ -374,6 +379,7 @@ class _Solver:
             rho * self.c * V / 4.0,
             np.ascontiguousarray(self.K[b]),
             np.ascontiguousarray(self.w_tiny[b]),
+            OSCILLATORY,
             self.c,
             float(tol),
             P_TOL,
@@ -382,9 +388,10 @@ class _Solver:
             x0,
         )
         self.newton_steps += int(steps.sum())
-        # a root in the lower half-plane is not a p-k root (sweep.flutter.pk keeps Im p >= -w_tiny only):
-        # with g = 0 it is the conjugate of one, which Newton can reach from a complex start
-        good = ok & np.isfinite(p) & np.all(np.isfinite(x), axis=1) & (p.imag >= -self.w_tiny[b])
+        # an oscillatory root in the lower half-plane is not a p-k root (sweep.flutter.pk keeps Im p >= -w_tiny
+        # or real only): with g = 0 it is the conjugate of one, which Newton can reach from a complex start
+        upper = (p.imag >= -self.w_tiny[b]) | self.real(b, p)
+        good = ok & np.isfinite(p) & np.all(np.isfinite(x), axis=1) & upper
         x = np.where(good[:, None], x, x0)
         x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
         return p, x, k, good
@@ -397,10 +404,19 @@ def _mac_rows(ref: np.ndarray, X: np.ndarray) -> np.ndarray:
     return num / (den + 1e-300)
 
 
-def _pick(p, X, keep, ref, p_prev) -> np.ndarray:
+def _pick(p, X, keep, ref, p_prev, held=None) -> np.ndarray:
     """sweep.flutter.pk._pick for a stack: the kept root of best MAC, among MACs within
-    0.02 of the best the eigenvalue nearest p_prev."""
+    0.02 of the best the eigenvalue nearest p_prev.  ``held`` (N, n, h), an orthonormal basis
+    of each row's held neutral roots' vectors (zero columns: none): a kept root whose vector
+    lies in it (share above 1 - HELD_SHARE) is one of those roots and is not taken, unless
+    every kept root is."""
     mac = np.where(keep, _mac_rows(ref, X), -1.0)
+    if held is not None:
+        share = np.sum(np.abs(np.einsum("nih,nic->nhc", np.conj(held), X)) ** 2, axis=1)
+        share /= np.real(np.einsum("nic,nic->nc", np.conj(X), X)) + 1e-300
+        taken = keep & (share >= 1.0 - HELD_SHARE)
+        some = ~(taken | ~keep).all(axis=1, keepdims=True)
+        mac = np.where(taken & some, -1.0, mac)
     good = mac >= mac.max(axis=1, keepdims=True) - 0.02
     dist = np.where(good, np.abs(p - p_prev[:, None]), np.inf)
     return np.argmin(dist, axis=1)
@@ -419,25 +435,36 @@ def _predict(P: np.ndarray, V: np.ndarray, i: int, p_prev: np.ndarray) -> np.nda
     return out
 
 
-def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter):
+def _held_bases(X: np.ndarray, hold: np.ndarray) -> np.ndarray:
+    """(B, n, n) an orthonormal basis of each problem's held roots' vectors (the columns of X
+    (B, n, n) where ``hold`` (B, n)), zero columns beyond their number (sweep.flutter.pk._held_basis)."""
+    U, sv_, _ = np.linalg.svd(np.where(hold[:, None, :], X, 0.0))
+    return U * (sv_ > 1e-8)[:, None, :]  # unit vectors: their span has singular values 1, the rest 0
+
+
+def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter, was_held):
     """Every root (bi, ...) from its state at the previous speed (p_prev, unit x_prev) to the
-    speeds Vs: a neutral root stays; the others by Newton from ``p_guess``; where Newton
-    fails or leaves the eigenvector, the eigensolution step from (x_prev, p_prev, k0).
-    Returns p, x, k, converged, and which roots were held at p = 0 (a root that Newton took
-    to p = 0 is not one of them: it met a neutral root, which the clash check catches)."""
+    speeds Vs (the stack's B problems, n roots each, problem-major): a neutral root (held at
+    p = 0 at the previous speed, ``was_held``; at the lowest speed, started there by the rigid
+    start) stays while its vector is a null vector of K_eff(0) (sweep.flutter.pk._PK.neutral,
+    as the loop holds only the roots it held before); the others by
+    Newton from ``p_guess``; where Newton fails or leaves the eigenvector, the eigensolution
+    step from (x_prev, p_prev, k0), which does not take a held root's eigenvalue (the loop's
+    _speed_step).  Returns p, x, k, converged, and which roots were held at p = 0 (a root that
+    Newton took to p = 0 is not one of them: it met a neutral root, which the clash check catches)."""
     N = bi.size
     p = np.zeros(N, dtype=complex)
     x = np.zeros_like(x_prev)
     k = np.zeros(N)
     ok = np.zeros(N, dtype=bool)
-    zero = np.abs(p_prev) <= sv.w_tiny[bi]
+    zero = was_held
     held = np.zeros(N, dtype=bool)
     redo = np.zeros(0, dtype=np.int64)
     if zero.any():  # p = 0 stays a root while T(0) x = K_eff(0) x = 0
         iz = np.nonzero(zero)[0]
         Keff = sv.keff0(bi[iz], Vs[iz])
         res = np.linalg.norm(np.einsum("nij,nj->ni", Keff, x_prev[iz]), axis=1)
-        still = res <= 1e-12 * np.maximum(np.abs(Keff).max(axis=(1, 2)), 1.0)
+        still = res <= NULL_RTOL * np.maximum(np.abs(Keff).max(axis=(1, 2)), 1.0)
         hold = iz[still]
         p[hold], x[hold], k[hold], ok[hold] = 0.0, x_prev[hold], 0.0, True
         held[hold] = True
@@ -449,27 +476,41 @@ def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter):
         mac = np.abs(np.sum(np.conj(x_prev[newt]) * xn, axis=1)) ** 2  # both unit
         redo = np.concatenate([redo, newt[~okn | (mac < MIN_STEP_MAC)]])
     if redo.size:
-        pr, xr, kr, okr = sv.eig_track(bi[redo], Vs[redo], k0[redo], x_prev[redo], p_prev[redo], tol, max_iter)
+        hb = None
+        if held.any():
+            n = sv.n
+            hb = _held_bases(x.reshape(-1, n, n).transpose(0, 2, 1), held.reshape(-1, n))[redo // n]
+        pr, xr, kr, okr = sv.eig_track(bi[redo], Vs[redo], k0[redo], x_prev[redo], p_prev[redo], tol, max_iter, hb)
         p[redo], x[redo], k[redo], ok[redo] = pr, xr, kr, okr
     return p, x, k, ok, held
 
 
-def _speed_eig(sv: _Solver, b_rows: np.ndarray, V: float, refs, p_prev, k0, tol, max_iter):
+def _speed_eig(sv: _Solver, b_rows: np.ndarray, V: float, refs, p_prev, k0, tol, max_iter, hold):
     """Every root of the problems ``b_rows`` at speed V by eigensolutions (sweep.flutter.pk._speed_step):
-    each root tracked on its own, then roots of one problem that share an eigenvalue assigned by MAC."""
+    the held neutral roots (``hold`` (nb, n), at p = 0 with their vectors ``refs`` still null vectors)
+    stay, each other root tracked on its own (not onto a held root's eigenvalue), then roots of one
+    problem that share an eigenvalue assigned by MAC."""
     n = sv.n
     nb = b_rows.size
     b = np.repeat(b_rows, n)
     Vs = np.full(b.size, V)
-    p, x, k, ok = sv.eig_track(
-        b, Vs, k0.reshape(-1), refs.transpose(0, 2, 1).reshape(-1, n), p_prev.reshape(-1), tol, max_iter
+    free = np.nonzero(~hold.reshape(-1))[0]
+    hb = np.repeat(_held_bases(refs, hold), n, axis=0)[free] if hold.any() else None
+    pf = np.zeros(b.size, dtype=complex)
+    xf = refs.transpose(0, 2, 1).reshape(-1, n).copy()  # the held roots keep their vectors
+    kf = np.zeros(b.size)
+    okf = np.ones(b.size, dtype=bool)
+    pf[free], xf[free], kf[free], okf[free] = sv.eig_track(
+        b[free], Vs[free], k0.reshape(-1)[free], xf[free], p_prev.reshape(-1)[free], tol, max_iter, hb
     )
-    p, k, ok = p.reshape(nb, n), k.reshape(nb, n), ok.reshape(nb, n)
-    x = x.reshape(nb, n, n).transpose(0, 2, 1)  # (nb, dof, root)
+    p, k, ok = pf.reshape(nb, n), kf.reshape(nb, n), okf.reshape(nb, n)
+    x = xf.reshape(nb, n, n).transpose(0, 2, 1)  # (nb, dof, root)
     scale = np.abs(p).max(axis=1) + 1.0
     for ib in range(nb):
         for r in range(n):
-            dup = np.nonzero(np.abs(p[ib] - p[ib, r]) <= DUPLICATE_P * scale[ib])[0]
+            if hold[ib, r]:
+                continue
+            dup = np.nonzero((np.abs(p[ib] - p[ib, r]) <= DUPLICATE_P * scale[ib]) & ~hold[ib])[0]
             if dup.size < 2:
                 continue
             bb = np.array([b_rows[ib]])
@@ -594,10 +635,14 @@ def solve_pk_batch(
     x_prev = np.broadcast_to(np.eye(n, dtype=complex), (B, n, n)).reshape(-1, n).copy()
     k_prev = (omega * c_ref / (2.0 * V[0])).reshape(-1)
     _rigid_starts(sv, omega, float(V[0]), tol, (p_prev, x_prev, k_prev))
+    hold = p_prev == 0  # the neutral rigid roots the start put at p = 0 exactly (the loop's held)
     for i in range(nv):
-        p_guess = _predict(P, V, i, p_prev)
+        # a real root starts from where it was: real roots jump between branches (a divergence that turns
+        # back, two real roots that meet and part), so an extrapolation can reach another real root whose
+        # vector is as much alike (the rigid ones are mostly plunge), where the loop's choice is the nearest
+        p_guess = np.where(sv.real(bi, p_prev), p_prev, _predict(P, V, i, p_prev))
         Vs = np.full(bi.size, V[i])
-        p, x, k, ok, hold = _advance(sv, bi, Vs, p_prev, p_guess, x_prev, k_prev, tol, max_iter)
+        p, x, k, ok, hold = _advance(sv, bi, Vs, p_prev, p_guess, x_prev, k_prev, tol, max_iter, hold)
         p2, x2, k2, ok2 = p.reshape(B, n), x.reshape(B, n, n).transpose(0, 2, 1), k.reshape(B, n), ok.reshape(B, n)
         # that problem's speed by eigensolutions (sweep.flutter.pk's step, every root) where Newton may have
         # left the loop's choice: two roots on one eigenvalue (an iteration jumped), or a root whose
@@ -616,7 +661,15 @@ def solve_pk_batch(
         if clash.size:
             refs = x_prev.reshape(B, n, n)[clash].transpose(0, 2, 1)
             pc, xc, kc, okc = _speed_eig(
-                sv, clash, V[i], refs, p_prev.reshape(B, n)[clash], k_prev.reshape(B, n)[clash], tol, max_iter
+                sv,
+                clash,
+                V[i],
+                refs,
+                p_prev.reshape(B, n)[clash],
+                k_prev.reshape(B, n)[clash],
+                tol,
+                max_iter,
+                held[clash],
             )
             p2[clash], x2[clash], k2[clash], ok2[clash] = pc, xc, kc, okc
         P[:, i], XV[:, i], KK[:, i], OK[:, i] = p2, x2, k2, ok2
@@ -627,7 +680,7 @@ def solve_pk_batch(
     bb = np.broadcast_to(np.arange(B)[:, None, None], P.shape)
     G = sv.damping(bb.reshape(-1), P.reshape(-1), Vb.reshape(-1)).reshape(P.shape)
     F = np.abs(P.imag) / (2.0 * np.pi)
-    F[np.abs(P.imag) <= sv.w_tiny[:, None, None]] = 0.0
+    F[is_real(P, sv.w_tiny[:, None, None])] = 0.0
     crossings = _crossings(sv, V, G, F, KK, P, XV, tol, max_iter, refine)
     return BatchCurves(
         speeds=V,
@@ -690,7 +743,7 @@ class _OneProblem(_PK):
         self.sv.eigensolutions += 1
         with np.errstate(divide="ignore", invalid="ignore"):
             p = alpha / beta
-        keep = p.imag >= -self.w_tiny
+        keep = (p.imag >= -self.w_tiny) | is_real(p, self.w_tiny)
         p, X = p[keep], vr[:n, keep]
         X = X / np.maximum(np.linalg.norm(X, axis=0), 1e-300)
         self.last = (V, k, p, X)
@@ -719,7 +772,7 @@ def _rigid_starts(sv: _Solver, omega: np.ndarray, V0: float, tol: float, start) 
     rigid family (r rigid modes) from the rigid block of T(p) = p^2 I + B_eff p + K_eff at k = 0
     with the elastic block condensed to second order in p (a Schur complement), each polished by
     Newton's method on the whole T(p) at k = 0 (:func:`sweep.flutter.newton.newton_roots` with
-    c_ref = 0, which holds k at 0), then the loop's rule on them: the kept roots (Im p >= -w_tiny)
+    c_ref = 0, which holds k at 0), then the loop's rule on them: the kept roots (Im p >= -w_tiny, or real)
     whose eigenvector has at least half its norm in the rigid subspace and |g| > NEUTRAL_G,
     oscillatory (|Im p| > OSCILLATORY |p|) ones first by that share, then the real ones by Re p, and
     the one-to-one MAC assignment to the rigid modes.  A problem where a decision of that rule lies
@@ -831,15 +884,16 @@ def _reduced_rigid_roots(sv: _Solver, bs: np.ndarray, rigid: np.ndarray, V0: flo
     g = sv.damping(bb, pn.reshape(-1), np.full(bb.size, V0)).reshape(N, 2 * r)
     live = okn & ~in_held & (np.abs(g) > NEUTRAL_G)
     share = np.sum(np.abs(xn[:, rigid]) ** 2, axis=1)  # x unit, basis the rigid unit vectors
-    kept = pn.imag >= -sv.w_tiny[bs][:, None]
+    real = is_real(pn, sv.w_tiny[bs][:, None])
+    kept = (pn.imag >= -sv.w_tiny[bs][:, None]) | real
     ratio = np.abs(pn.imag) / np.maximum(np.abs(pn), 1e-300)
-    osc = ratio > OSCILLATORY
+    osc = ~real
     # the decisions of the loop's rule, each away from its threshold, or the loop decides
     near = okn & ~in_held & (np.abs(np.abs(g) / NEUTRAL_G - 1.0) <= AMBIGUOUS)
     near |= okn & (np.abs(np.log10(np.maximum(1.0 - held, 1e-300) / HELD_SHARE)) <= 1.0)
     near |= live & (np.abs(share - 0.5) <= AMBIGUOUS * 0.5)
     near |= live & (np.abs(ratio / OSCILLATORY - 1.0) <= AMBIGUOUS)
-    near |= live & (np.abs(pn.imag + sv.w_tiny[bs][:, None]) <= AMBIGUOUS * sv.w_tiny[bs][:, None])
+    near |= live & ~real & (np.abs(pn.imag + sv.w_tiny[bs][:, None]) <= AMBIGUOUS * sv.w_tiny[bs][:, None])
     slow |= near.any(axis=1)
     scale = np.abs(np.where(okn, pn, 0)).max(axis=1) + 1.0
     same = np.abs(pn[:, :, None] - pn[:, None, :]) <= DUPLICATE_P * scale[:, None, None]
@@ -938,6 +992,7 @@ def _newton_k0(sv: _Solver, b: np.ndarray, V0: float, p0: np.ndarray, x0: np.nda
         rho * sv.c * V / 4.0,
         np.ascontiguousarray(sv.K[b]),
         np.ascontiguousarray(sv.w_tiny[b]),
+        OSCILLATORY,
         0.0,
         0.0,
         P_TOL,
@@ -993,7 +1048,9 @@ def _crossings(sv: _Solver, V, G, F, KK, P, XV, tol, max_iter, refine) -> tuple:
         todo.append((int(b), int(r), int(i), lin, "hump" if ret is not None else "hard", ret))
     if todo:
         refined = _refine(sv, V, P, XV, KK, todo, tol, max_iter) if refine else [t[3] for t in todo]
-        for (b, r, _i, _lin, kind, ret), (vs, fs, kc, xc) in zip(todo, refined):
+        for (b, r, i, _lin, kind, ret), (vs, fs, kc, xc) in zip(todo, refined):
+            if F[b, i, r] == 0.0 and F[b, i + 1, r] == 0.0:  # real on both sides: a divergence (sweep.flutter.pk)
+                fs, kc = 0.0, 0.0
             found[b].append(Crossing(vs, fs, kc, r, kind, ret, xc))
     return tuple(tuple(sorted(c, key=lambda x: x.speed_m_s)) for c in found)
 
@@ -1055,7 +1112,7 @@ def _refine(sv: _Solver, V, P, XV, KK, todo, tol, max_iter) -> list[tuple[float,
     sel = np.nonzero(valid)[0]
     if sel.size:
         _, p, k, x = g_at(sel, vs[sel])
-        f = np.where(np.abs(p.imag) > sv.w_tiny[b[sel]], np.abs(p.imag) / (2 * np.pi), 0.0)
+        f = np.where(sv.real(b[sel], p), 0.0, np.abs(p.imag) / (2 * np.pi))
         fin = dict(zip(sel.tolist(), zip(vs[sel].tolist(), f.tolist(), k.tolist(), list(x))))
     else:
         fin = {}

@@ -9,7 +9,8 @@ the p-k matrix of mass-normalised modes (:mod:`sweep.flutter.batch`, module docs
     u = T(p)^-1 T'(p) x,   p <- p - (v^H x) / (v^H u),   x <- u / (v^H u),   k <- |Im p| c / (2V),
 
 from (p0, x0), v = x0, x scaled so that v^H x = 1, until p moves by at most
-``p_tol`` (|p| + w_tiny) and k by at most ``tol`` max(k, 1e-3) in one step.  Q_R(k) and
+``p_tol`` (|p| + w_tiny) and k by at most ``tol`` max(k, 1e-3) in one step (k = 0 for a
+real root, |Im p| <= ``osc`` |p|: :func:`sweep.flutter.pk.is_real`).  Q_R(k) and
 Q_I(k) / k come from the piecewise cubics of :class:`sweep.flutter.batch._Interp`
 (highest power first, k clamped to the table), for a matched-point stack blended over
 the Mach numbers with the root's weights (:func:`sweep.flutter.pk.mach_weights`).
@@ -34,9 +35,10 @@ __all__ = ["newton_roots"]
 
 
 @numba.njit(cache=True, nogil=True)
-def _k_of(p: complex, V: float, c_ref: float, tiny: float) -> float:
+def _k_of(p: complex, V: float, c_ref: float, tiny: float, osc: float) -> float:
+    """k = |Im p| c / (2V), 0 for a real root (|Im p| <= tiny or <= osc |p|: sweep.flutter.pk.is_real)."""
     w = abs(p.imag)
-    if w <= tiny:
+    if w <= tiny or w <= osc * abs(p):
         return 0.0
     return w * c_ref / (2.0 * V)
 
@@ -131,7 +133,7 @@ def _all_finite(u) -> bool:
 
 
 @numba.njit(cache=True, nogil=True)
-def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_iter, p0, x0, cc, T, x, u, piv):
+def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, p0, x0, cc, T, x, u, piv):
     """One root's iteration (module docstring).  Returns (p, k, ok, steps) and leaves x (scaled,
     v^H x = 1) in ``x``; ok is False when it did not converge or met a singular T."""
     n = x0.size
@@ -141,7 +143,7 @@ def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_it
     for a in range(n):
         x[a] = x0[a] / nrm
     p = p0
-    k = _k_of(p, V, c_ref, tiny)
+    k = _k_of(p, V, c_ref, tiny, osc)
     i_have = -1
     nan = complex(np.nan, np.nan)
     for it in range(max_iter):
@@ -164,7 +166,7 @@ def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_it
         p_new = p - num / den
         for a in range(n):
             x[a] = u[a] / den
-        k_new = _k_of(p_new, V, c_ref, tiny)
+        k_new = _k_of(p_new, V, c_ref, tiny, osc)
         if abs(p_new - p) <= p_tol * (abs(p_new) + tiny) and abs(k_new - k) <= tol * max(k, 1e-3):
             return p_new, k_new, True, it + 1
         p = p_new
@@ -173,14 +175,15 @@ def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_it
 
 
 @numba.njit(cache=True, nogil=True)
-def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_iter, p0, x0):
+def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, p0, x0):
     """Newton's method (module docstring) for N roots, each on its own.
 
     coef (B, n_mach, n_int, 4, 2, n, n) float: the cubics of Q_R and Q_I / k of every problem
     (n_mach = 1 for a fixed Mach number); knots (n_int + 1,) their breakpoints; per root:
     problem b (N,) int, Mach weights w (N, n_mach), speed V, q = rho V^2 / 2, c4 = rho c V / 4
-    (N,) each, Kd (N, n) complex the diagonal of (1 + i g) K, tiny (N,) rad/s (a root below it
-    is real, k = 0), start p0 (N,) complex and x0 (N, n) complex (also v).
+    (N,) each, Kd (N, n) complex the diagonal of (1 + i g) K, tiny (N,) rad/s and osc: a root
+    with |Im p| <= tiny or <= osc |p| is real, k = 0 (sweep.flutter.pk.is_real; c_ref = 0 holds
+    every root at k = 0), start p0 (N,) complex and x0 (N, n) complex (also v).
 
     Returns p (N,) complex, x (N, n) complex (v^H x = 1; NaN after a singular T), k (N,),
     ok (N,) bool: converged, steps (N,) int: the Newton steps taken (linear solves)."""
@@ -207,6 +210,7 @@ def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, c_ref, tol, p_tol, max_i
             c4[r],
             Kd[r],
             tiny[r],
+            osc,
             c_ref,
             tol,
             p_tol,

@@ -20,10 +20,19 @@ k > 0 ones); the aerodynamic damping term is written -(rho c V / 4) (Q_I / k), s
 table, k is clamped to its ends (Q_I / k of Theodorsen-like aerodynamics grows
 only like log k as k -> 0).
 
-Damping g = 2 gamma = 2 Re(p) / Im(p) for an oscillatory root.  A real root
-(Im p = 0: a rigid-body mode, a subsidence, a divergence) is reported with
-frequency 0 and g = Re(p) c / V (twice its decay rate per reduced time unit
-V / b), which keeps the sign, so a divergence also crosses zero.
+Damping g = 2 gamma = 2 Re(p) / Im(p) for an oscillatory root.  A root is real
+(aperiodic: a rigid-body mode, a subsidence, a divergence) when |Im p| <=
+:data:`OSCILLATORY` |p| (a damping ratio above 0.99995; or |Im p| below a round-off
+floor, 1e-9 of the largest in-vacuo frequency, which covers p = 0).  A real root is
+reported with frequency 0, k = 0 (Q is evaluated at k = 0 for it) and
+g = Re(p) c / V (twice its decay rate per reduced time unit V / b), which keeps the
+sign, so a divergence also crosses zero; it is a root whatever the sign of its Im p.
+With structural damping (1 + i g) K no root is exactly real: a divergent rigid root
+of the fighter takes Im p of about 2e-4 rad/s (of either sign) from its coupling with
+the damped elastic modes, and the ratio 2 Re(p) / Im(p), about 870 there, measures
+nothing, while the lower half-plane (Im p < 0, the mirror images of oscillatory roots)
+dropped the ones below the axis.  A crossing of a root real at both bracketing
+speeds is a divergence: frequency 0 and k = 0 there.
 
 Rigid-body modes (in-vacuo frequency 0, K = 0 rows: a free aircraft has six,
 a half model three per case) all start at the multiple root p = 0, where the
@@ -85,6 +94,7 @@ __all__ = [
     "isa_density",
     "isa_speed_of_sound",
     "isa_temperature",
+    "is_real",
     "mach_weights",
     "modal_problem",
     "solve_pk",
@@ -104,13 +114,22 @@ NULL_RTOL = 1e-10
 #: an eigenvector whose share in the held neutral roots' subspace exceeds 1 - this is one of theirs: the
 #: eigenvector of a defective p = 0 (the neutral root and its partner) is accurate to about sqrt(eps) = 1.5e-8
 HELD_SHARE = 1e-6
-#: a rigid-family root starts an oscillatory rigid root when |Im p| > this |p| (damping ratio below 0.99995):
-#: with structural damping g = 0.03 the real rigid roots of the half fighter (tests/test_flutter_batch.py's 12
+#: a root is oscillatory when |Im p| > this |p| (damping ratio below 0.99995), else real (aperiodic: module
+#: docstring; :func:`is_real`), in the rigid start and everywhere a root's frequency, k and g are taken: with
+#: structural damping g = 0.03 the real rigid roots of the half fighter (tests/test_flutter_batch.py's 12
 #: loadings, both cases, 100 m/s) take |Im p| up to 9e-4 |p|; its short-period and weathercock roots, and the whole
 #: aircraft's (tests/test_whole_flutter.py), have |Im p| of 0.9 |p| or more
 OSCILLATORY = 1e-2
 #: an in-vacuo mode is a rigid-body mode when its frequency is below this x the largest (rad/s) or 1 rad/s
 RIGID_W = 1e-6
+
+
+def is_real(p, w_tiny):
+    """Whether the roots ``p`` (complex, any shape) are real (aperiodic): |Im p| <= OSCILLATORY |p|
+    or |Im p| <= ``w_tiny`` (rad/s, a round-off floor: p = 0 is real).  A real root has frequency 0,
+    k = 0 and g = Re(p) c / V (module docstring)."""
+    w = np.abs(np.imag(p))
+    return (w <= w_tiny) | (w <= OSCILLATORY * np.abs(p))
 
 
 @dataclass(frozen=True)
@@ -341,7 +360,7 @@ class _PK:
         A[n:, :n] = -self.Minv @ Keff
         A[n:, n:] = -self.Minv @ Beff
         p, X = sl.eig(A, np.eye(2 * n))  # QZ: no balancing (module docstring)
-        keep = p.imag >= -self.w_tiny
+        keep = (p.imag >= -self.w_tiny) | is_real(p, self.w_tiny)
         p, X = p[keep], X[:n, keep]
         X = X / np.maximum(np.linalg.norm(X, axis=0), 1e-300)
         return p, X
@@ -357,14 +376,12 @@ class _PK:
         return bool(res <= NULL_RTOL * max(float(np.abs(T0).max()), 1.0))
 
     def k_of(self, p: complex, V: float) -> float:
-        w = abs(p.imag)
-        return 0.0 if w <= self.w_tiny else w * self.c / (2.0 * V)
+        return 0.0 if is_real(p, self.w_tiny) else abs(p.imag) * self.c / (2.0 * V)
 
     def damping(self, p: complex, V: float) -> float:
-        w = abs(p.imag)
-        if w <= self.w_tiny:
+        if is_real(p, self.w_tiny):
             return float(p.real * self.c / V)
-        return float(2.0 * p.real / w)
+        return float(2.0 * p.real / abs(p.imag))
 
 
 def _mac(ref: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -468,7 +485,7 @@ def _rigid_start(pk: _PK, V: float, phi_r: np.ndarray, tol: float, max_iter: int
         # oscillatory first (the most rigid first), then the real ones, the most unstable first; with
         # structural damping (1 + i g) K a real root of the rigid family takes a small Im p from its
         # coupling with the elastic modes: oscillatory means |Im p| > OSCILLATORY |p|
-        osc = np.abs(p.imag) > OSCILLATORY * np.abs(p)
+        osc = ~is_real(p, pk.w_tiny)
         order = sorted(cand, key=lambda j: (0, -share[j]) if osc[j] else (1, -p[j].real))
         for j in order[:need]:
             pj, xj, kj, okj = _track(pk, V, X[:, j], p[j], pk.k_of(p[j], V), tol, max_iter, hb)
@@ -534,7 +551,7 @@ def solve_pk(
         p_prev = p
     G = np.array([[pk.damping(P[i, r], V[i]) for r in range(n)] for i in range(nv)])
     F = np.abs(P.imag) / (2 * np.pi)
-    F[np.abs(P.imag) <= pk.w_tiny] = 0.0
+    F[is_real(P, pk.w_tiny)] = 0.0
     crossings = _crossings(pk, V, G, F, KK, P, VEC, HELD, tol, max_iter, refine)
     labels = prob.labels if prob.labels else tuple(str(r + 1) for r in range(n))
     return FlutterCurves(
@@ -605,6 +622,8 @@ def _crossings(pk, V, G, F, KK, P, VEC, HELD, tol, max_iter, refine) -> tuple:
                 vs, fs, ks, xs = _refine(
                     pk, V[i], V[i + 1], P[i, r], VEC[i, :, r], KK[i, r], tol, max_iter, (vs, fs, ks, xs), held
                 )
+            if F[i, r] == 0.0 and F[i + 1, r] == 0.0:  # real on both sides: a divergence (module docstring)
+                fs, ks = 0.0, 0.0
             out.append(Crossing(vs, fs, ks, r, "hump" if ret is not None else "hard", ret, xs))
     out.sort(key=lambda c: c.speed_m_s)
     return tuple(out)
@@ -628,7 +647,7 @@ def _refine(pk, v0, v1, p0, x0, k0, tol, max_iter, fallback, held=None):
     except (ValueError, RuntimeError):
         return fallback
     p, k, x = state(vs)
-    f = abs(p.imag) / (2 * np.pi) if abs(p.imag) > pk.w_tiny else 0.0
+    f = 0.0 if is_real(p, pk.w_tiny) else abs(p.imag) / (2 * np.pi)
     return float(vs), float(f), float(k), x
 
 
