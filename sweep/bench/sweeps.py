@@ -203,8 +203,10 @@ def sweep_markdown(results: list[dict], command: str) -> str:
     )
     if cworst >= 1.0:
         verdict += (
-            "  The sweep runs faster than raw dsygvd: the coupling solves the standard symmetric eigenproblem left "
-            "after condensing the rigid-body coordinates (stacked syevd), cheaper than the generalized dsygvd."
+            "  The sweep runs faster than raw dsygvd: the coupling condenses the rigid-body coordinates and solves "
+            "the standard symmetric problem left for the kept modes only (sweep/modes/kept.py: a stacked kernel "
+            "for condensed orders 16-89, dsyevr from 90), cheaper than dsygvd's every eigenpair of the "
+            "generalized problem."
         )
     lines += ["", verdict]
     half = [r for r in results if not r["mirror_copies"]]  # the same half-aircraft model at two sizes
