@@ -90,7 +90,8 @@ def test_the_streamed_aggregates_are_those_of_the_whole_tables(large):
         for store, g in j.groupby(s, observed=True):
             r = st.loc[(s, str(store))]
             assert (r["loadings"], r["not_cleared"]) == (len(g), g["cleared"].eq(False).sum())
-            assert r["v_min"] == g["flutter_speed_m_s"].min() or (np.isinf(r["v_min"]) and g["flutter_speed_m_s"].isna().all())
+            speeds = g["flutter_speed_m_s"]
+            assert r["v_min"] == speeds.min() or (np.isinf(r["v_min"]) and speeds.isna().all())
             m = g["margin_percent"].dropna()
             if len(m):
                 assert r["margin_min"] == m.min()
