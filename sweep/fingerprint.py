@@ -9,13 +9,27 @@ blank lines and formatting do not count, any change to a statement does.
 Which modules count is not a hand-kept list: a stage names its entry modules and
 :func:`import_closure` follows their ``import`` statements (function-level ones included)
 through the package, so a module that a stage starts to import counts from then on.
+
+Parsing and dumping the syntax trees of the package's modules costs about 1.5-2 s of CPU,
+which every fresh process (each ``sweep`` command, each test that runs one) used to pay.
+What a file's text gives (its syntax-tree fingerprint and the modules it imports) is
+therefore also kept on disk, in ``sweep/__pycache__/fingerprints.TAG.json`` next to Python's
+own byte-code cache (or the file the environment variable ``SWEEP_FINGERPRINT_CACHE`` names),
+keyed by the sha256 of the file's bytes and the interpreter's cache tag
+(``ast.dump`` may change between Python versions).  A key made of the content itself cannot
+go stale: an edited file has another key.  The file is only a cache: when it is missing,
+unreadable, corrupt or cannot be written, everything is computed from the sources as before.
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
+import json
+import os
+import sys
 import threading
+import uuid
 from collections.abc import Iterable, Iterator
 from functools import lru_cache
 from pathlib import Path
@@ -41,7 +55,95 @@ def _strip_docstrings(tree: ast.AST) -> ast.AST:
 
 @lru_cache(maxsize=512)
 def _file_fingerprint(path: str, mtime_ns: int, size: int) -> str:
-    return module_fingerprint(Path(path).read_text(encoding="utf-8"))
+    return _source_facts(path, mtime_ns, size, "")[0]
+
+
+class _DiskCache:
+    """What each file's bytes give (:func:`_source_facts`), by content, across processes:
+    ``{sha256 of the bytes: [fingerprint, {dotted name: [imports]}]}`` in one JSON file,
+    read once per process and written back (atomically, under a new temporary name per
+    write) when this process added entries.  Lost updates between processes writing at
+    once only cost a recomputation; past ``LIMIT`` entries the oldest half is dropped."""
+
+    LIMIT = 4096
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.entries: dict[str, list] | None = None
+        self.added = 0
+        self.lock = threading.Lock()
+
+    def _load(self) -> dict[str, list]:
+        if self.entries is None:
+            try:
+                data = json.loads(self.path.read_text(encoding="utf-8"))
+                self.entries = data if isinstance(data, dict) else {}
+            except (OSError, ValueError):
+                self.entries = {}
+        return self.entries
+
+    def get(self, digest: str, dotted: str) -> tuple[str, tuple[str, ...]] | None:
+        """(fingerprint, imports of module ``dotted``; () when ``dotted`` is "") or None."""
+        with self.lock:
+            v = self._load().get(digest)
+        if not (isinstance(v, list) and len(v) == 2 and isinstance(v[0], str) and isinstance(v[1], dict)):
+            return None
+        if not dotted:
+            return v[0], ()
+        imports = v[1].get(dotted)
+        if isinstance(imports, list) and all(isinstance(x, str) for x in imports):
+            return v[0], tuple(imports)
+        return None
+
+    def put(self, digest: str, dotted: str, fingerprint: str, imports: tuple[str, ...]) -> None:
+        with self.lock:
+            entries = self._load()
+            old = entries.get(digest)
+            by_module = old[1] if isinstance(old, list) and len(old) == 2 and isinstance(old[1], dict) else {}
+            if dotted:
+                by_module[dotted] = list(imports)
+            entries[digest] = [fingerprint, by_module]
+            self.added += 1
+
+    def save(self) -> None:
+        with self.lock:
+            if not self.added or self.entries is None:
+                return
+            if len(self.entries) > self.LIMIT:
+                self.entries = dict(list(self.entries.items())[-self.LIMIT // 2 :])
+            tmp = self.path.with_name(f".{self.path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+            try:
+                self.path.parent.mkdir(exist_ok=True)
+                tmp.write_text(json.dumps(self.entries, separators=(",", ":")), encoding="utf-8")
+                os.replace(tmp, self.path)
+                self.added = 0
+            except OSError:  # a read-only installation: the cache is only a cache
+                try:
+                    tmp.unlink(missing_ok=True)
+                except OSError:
+                    pass
+
+
+#: the cache file; the environment variable SWEEP_FINGERPRINT_CACHE names another (tests use it)
+_DEFAULT_CACHE = _ROOT / "__pycache__" / f"fingerprints.{sys.implementation.cache_tag}.json"
+_DISK = _DiskCache(Path(os.environ.get("SWEEP_FINGERPRINT_CACHE") or _DEFAULT_CACHE))
+
+
+@lru_cache(maxsize=1024)
+def _source_facts(path: str, mtime_ns: int, size: int, dotted: str) -> tuple[str, tuple[str, ...]]:
+    """(syntax-tree fingerprint, imported modules) of the file ``path`` as module ``dotted``
+    ("" when only the fingerprint is asked for), from the disk cache when these bytes were
+    seen before."""
+    data = Path(path).read_bytes()
+    digest = hashlib.sha256(data).hexdigest()
+    hit = _DISK.get(digest, dotted)
+    if hit is not None:
+        return hit
+    tree = _parse(data.decode("utf-8"))
+    imports = tuple(sorted(_imported(tree, dotted, Path(path).name == "__init__.py"))) if dotted else ()
+    fingerprint = _tree_fingerprint(_strip_docstrings(tree))
+    _DISK.put(digest, dotted, fingerprint, imports)
+    return fingerprint, imports
 
 
 def module_fingerprint(source: str) -> str:
@@ -52,7 +154,10 @@ def module_fingerprint(source: str) -> str:
     >>> module_fingerprint("x = 1") == module_fingerprint("x = 2")
     False
     """
-    tree = _strip_docstrings(_parse(source))
+    return _tree_fingerprint(_strip_docstrings(_parse(source)))
+
+
+def _tree_fingerprint(tree: ast.AST) -> str:
     return hashlib.sha256(ast.dump(tree, annotate_fields=True, include_attributes=False).encode()).hexdigest()
 
 
@@ -126,10 +231,8 @@ def _parse(source: str) -> ast.AST:
             return ast.parse(source)
 
 
-@lru_cache(maxsize=512)
 def _file_imports(path: str, mtime_ns: int, size: int, dotted: str) -> tuple[str, ...]:
-    tree = _parse(Path(path).read_text(encoding="utf-8"))
-    return tuple(sorted(_imported(tree, dotted, Path(path).name == "__init__.py")))
+    return _source_facts(path, mtime_ns, size, dotted)[1]
 
 
 def import_closure(entries: Iterable[str], root: Path = _ROOT, package: str = "sweep") -> list[Path]:
@@ -165,4 +268,5 @@ def code_fingerprint(entries: Iterable[str], root: Path = _ROOT, package: str = 
         st = f.stat()
         h.update(str(f.relative_to(root)).encode())
         h.update(_file_fingerprint(str(f), st.st_mtime_ns, st.st_size).encode())
+    _DISK.save()
     return h.hexdigest()

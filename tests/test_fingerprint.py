@@ -136,3 +136,65 @@ def test_the_stages_closures_hold_the_modules_they_run():
     build = rel(BUILD_CODE)
     # the build's self-audit solves the direct reference (issue 21: the hand-kept list lacked these)
     assert {"modes/audit.py", "modes/direct.py", "modes/modal.py", "io/database.py"} <= build
+
+
+def _fingerprint_in_a_fresh_process(root: Path, cache: Path) -> tuple[str, int]:
+    """(fingerprint of tiny.entry, entries in the disk cache) computed by a new interpreter,
+    which has only the disk cache to remember earlier processes by."""
+    import json
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from pathlib import Path; from sweep.fingerprint import code_fingerprint; "
+        f"print(code_fingerprint(['tiny.entry'], root=Path({str(root)!r}), package='tiny'))"
+    )
+    env = {**os.environ, "SWEEP_FINGERPRINT_CACHE": str(cache)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    entries = len(json.loads(cache.read_text())) if cache.exists() else 0
+    return out.stdout.strip(), entries
+
+
+def test_the_disk_cache_is_keyed_by_content_not_by_mtime_or_size(tmp_path):
+    """A file edited to the same size and given back its old mtime still counts as changed in
+    the next process: the cache on disk is keyed by the bytes' sha256.  (A key of mtime and
+    size, as the in-process cache uses, would give the old fingerprint here.)  The cold and the
+    warm process agree with this process's own computation from the sources."""
+    root = tiny(tmp_path)
+    cache = tmp_path / "cache.json"
+    cold, n = _fingerprint_in_a_fresh_process(root, cache)
+    assert n == 2  # the package and its entry (the helper module is not imported), from the first process
+    warm, _ = _fingerprint_in_a_fresh_process(root, cache)
+    assert cold == warm == fp(root)
+
+    entry = root / "entry.py"
+    st = entry.stat()
+    text = entry.read_text()
+    entry.write_text(text.replace("2 * x", "3 * x"))  # same size
+    os.utime(entry, ns=(st.st_atime_ns, st.st_mtime_ns))  # same mtime
+    assert entry.stat().st_size == st.st_size and entry.stat().st_mtime_ns == st.st_mtime_ns
+    edited, n = _fingerprint_in_a_fresh_process(root, cache)
+    assert edited != cold
+    assert n == 3  # the edited file's new bytes are a new entry
+
+
+def test_a_corrupt_or_unwritable_disk_cache_is_only_a_miss(tmp_path):
+    """A cache file that is not JSON, or that holds entries of the wrong shape, gives the
+    same fingerprint as no cache at all; a cache in a folder that cannot be created is
+    never written, and the fingerprint is still computed."""
+    root = tiny(tmp_path)
+    reference, _ = _fingerprint_in_a_fresh_process(root, tmp_path / "first.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert _fingerprint_in_a_fresh_process(root, bad)[0] == reference
+    import json
+
+    poisoned = {k: ["0" * 64, {"tiny.entry": 5}] for k in json.loads((tmp_path / "first.json").read_text())}
+    shaped = tmp_path / "shaped.json"
+    shaped.write_text(json.dumps(poisoned))
+    # a well-formed fingerprint with malformed imports is refused whole, not half used
+    assert _fingerprint_in_a_fresh_process(root, shaped)[0] == reference
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    assert _fingerprint_in_a_fresh_process(root, blocked / "cache.json")[0] == reference
