@@ -12,7 +12,10 @@ and run.json (:class:`sweep.records.RunRecord`) holds their verdicts and the cle
 aircraft's modes.
 The frequency table is read one case at a time (five columns, the
 configuration IDs dictionary-encoded) and everything on the page is an
-aggregate or a seeded sample, so 10^6 loadings stay in reach.
+aggregate or a seeded sample.  A partitioned run (above ``[run] partition_above``,
+10^6 configuration-cases by default) is never read whole: :mod:`sweep.report.digest`
+streams each table once and the sections are drawn from its aggregates and from the
+rows of the loadings the page shows (docs/report.md, "Size").
 docs/report.md explains how to read each section.
 """
 

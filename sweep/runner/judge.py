@@ -160,14 +160,12 @@ class Group:
     key: tuple[int, str] | None
     path: Path
     files: dict[str, Path] | None = None
+    names: frozenset[str] = frozenset()  # the table's columns
 
     def read(self, columns: Sequence[str], case: str | None = None, **kw) -> pd.DataFrame:
         """The group's rows (of ``case`` only, when given) in ``columns`` (those the
         table has)."""
-        from sweep.io.dataset import read_schema
-
-        names = set(read_schema(self.path).names)
-        cols = [c for c in columns if c in names]
+        cols = [c for c in columns if c in self.names]
         if self.files is None:
             filters = None if case is None else [("case", "==", case)]
             return pd.read_parquet(self.path, columns=cols, filters=filters, **kw)
@@ -184,16 +182,19 @@ def table_groups(path: Path) -> list[Group]:
     """A table's groups, in order: one for a single file; for a partitioned folder one per
     (batch, kind), parts before mirror files, each with its files by case (the manifest's
     order; :mod:`sweep.io.dataset`, which the merge verified when it wrote the folder)."""
-    from sweep.io.dataset import MANIFEST, is_dataset
+    from sweep.io.dataset import MANIFEST, is_dataset, read_schema
 
-    if not is_dataset(path):
+    if not path.exists():
         return [Group(None, path)]
+    names = frozenset(read_schema(path).names)
+    if not is_dataset(path):
+        return [Group(None, path, None, names)]
     body = json.loads((path / MANIFEST).read_bytes())
     by: dict[tuple[int, str], dict[str, Path]] = {}
     for e in body["files"]:
         by.setdefault((int(e["batch"]), str(e["kind"])), {})[str(e["case"])] = path / e["file"]
     keys = sorted(by, key=lambda k: (k[0], k[1] != "part", k[1]))
-    return [Group(k, path, by[k]) for k in keys]
+    return [Group(k, path, by[k], names) for k in keys]
 
 
 class _Out:
