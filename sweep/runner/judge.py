@@ -97,6 +97,9 @@ FLUTTER_COLUMNS = (
     "status",
 )
 
+#: rows a streamed output table gathers before it writes them as one row group
+ROW_GROUP = 65_536
+
 #: clearance.parquet's order (most critical first), the one the least-cleared lists keep
 _ORDER = ["margin_percent", "flutter_speed_m_s", "config_id"]
 
@@ -157,14 +160,12 @@ class Group:
     key: tuple[int, str] | None
     path: Path
     files: dict[str, Path] | None = None
+    names: frozenset[str] = frozenset()  # the table's columns
 
     def read(self, columns: Sequence[str], case: str | None = None, **kw) -> pd.DataFrame:
         """The group's rows (of ``case`` only, when given) in ``columns`` (those the
         table has)."""
-        from sweep.io.dataset import read_schema
-
-        names = set(read_schema(self.path).names)
-        cols = [c for c in columns if c in names]
+        cols = [c for c in columns if c in self.names]
         if self.files is None:
             filters = None if case is None else [("case", "==", case)]
             return pd.read_parquet(self.path, columns=cols, filters=filters, **kw)
@@ -181,16 +182,19 @@ def table_groups(path: Path) -> list[Group]:
     """A table's groups, in order: one for a single file; for a partitioned folder one per
     (batch, kind), parts before mirror files, each with its files by case (the manifest's
     order; :mod:`sweep.io.dataset`, which the merge verified when it wrote the folder)."""
-    from sweep.io.dataset import MANIFEST, is_dataset
+    from sweep.io.dataset import MANIFEST, is_dataset, read_schema
 
-    if not is_dataset(path):
+    if not path.exists():
         return [Group(None, path)]
+    names = frozenset(read_schema(path).names)
+    if not is_dataset(path):
+        return [Group(None, path, None, names)]
     body = json.loads((path / MANIFEST).read_bytes())
     by: dict[tuple[int, str], dict[str, Path]] = {}
     for e in body["files"]:
         by.setdefault((int(e["batch"]), str(e["kind"])), {})[str(e["case"])] = path / e["file"]
     keys = sorted(by, key=lambda k: (k[0], k[1] != "part", k[1]))
-    return [Group(k, path, by[k]) for k in keys]
+    return [Group(k, path, by[k], names) for k in keys]
 
 
 class _Out:
@@ -205,21 +209,41 @@ class _Out:
         self.path, self.schema, self.build, self.empty = path, schema, build, empty
         self.writer = StreamWriter(path, schema) if streaming else None
         self.held: list[pd.DataFrame] = []
+        self.pending: list = []
+        self.pending_rows = 0
         self.rows = 0
 
     def add(self, df: pd.DataFrame) -> None:
         if not len(df):
             return
         self.rows += len(df)
-        if self.writer is not None:
-            self.writer.write(self.build(df))
-        else:
+        if self.writer is None:
             self.held.append(df)
+            return
+        self.pending.append(self.build(df))
+        self.pending_rows += len(df)
+        if self.pending_rows >= ROW_GROUP:
+            self._flush()
+
+    def _flush(self) -> None:
+        """The pending groups' rows as one row group: the writer keeps every row group's
+        metadata until it closes, so few large ones keep that small at 10^7 loadings."""
+        import pyarrow as pa
+
+        if self.pending and self.writer is not None:
+            t = (
+                pa.concat_tables(self.pending, promote_options="permissive")
+                if len(self.pending) > 1
+                else self.pending[0]
+            )
+            self.writer.write(t)
+        self.pending, self.pending_rows = [], 0
 
     def close(self) -> None:
         from sweep.io.results import write_table
 
         if self.writer is not None:
+            self._flush()
             self.writer.close()
             return
         df = (
