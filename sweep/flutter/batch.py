@@ -360,10 +360,11 @@ class _Solver:
             p_out[at], x_out[at], k_out[at], ok[at] = pn[take], xn[take], kn[take], True
         return p_out, x_out, k_out, ok
 
-    def newton(self, b, V, p0, x0, tol):
+    def newton(self, b, V, p0, x0, tol, estimate=False):
         """Newton's method for T(p; k(p)) x = 0 from (p0, x0), v = x0 (module docstring;
-        the iteration of each root compiled: :func:`sweep.flutter.newton.newton_roots`).
-        Returns p, x (unit), k, and whether it converged."""
+        the iteration of each root compiled: :func:`sweep.flutter.newton.newton_roots`; with
+        ``estimate`` stopped where the error estimated from the last two steps is within the
+        tolerances, the speed steps' roots).  Returns p, x (unit), k, and whether it converged."""
         if b.size == 0:
             return np.zeros(0, complex), np.zeros((0, self.n), complex), np.zeros(0), np.zeros(0, bool)
         rho = self.rho[b]
@@ -384,6 +385,7 @@ class _Solver:
             float(tol),
             P_TOL,
             NEWTON_ITER,
+            bool(estimate),
             np.ascontiguousarray(p0, dtype=complex),
             x0,
         )
@@ -471,7 +473,7 @@ def _advance(sv: _Solver, bi, Vs, p_prev, p_guess, x_prev, k0, tol, max_iter, wa
         redo = iz[~still]
     newt = np.nonzero(~zero)[0]
     if newt.size:
-        pn, xn, kn, okn = sv.newton(bi[newt], Vs[newt], p_guess[newt], x_prev[newt], tol)
+        pn, xn, kn, okn = sv.newton(bi[newt], Vs[newt], p_guess[newt], x_prev[newt], tol, estimate=True)
         p[newt], x[newt], k[newt], ok[newt] = pn, xn, kn, okn
         mac = np.abs(np.sum(np.conj(x_prev[newt]) * xn, axis=1)) ** 2  # both unit
         redo = np.concatenate([redo, newt[~okn | (mac < MIN_STEP_MAC)]])
@@ -997,6 +999,7 @@ def _newton_k0(sv: _Solver, b: np.ndarray, V0: float, p0: np.ndarray, x0: np.nda
         0.0,
         P_TOL,
         NEWTON_ITER,
+        False,
         np.ascontiguousarray(p0, dtype=complex),
         x0,
     )

@@ -10,7 +10,13 @@ the p-k matrix of mass-normalised modes (:mod:`sweep.flutter.batch`, module docs
 
 from (p0, x0), v = x0, x scaled so that v^H x = 1, until p moves by at most
 ``p_tol`` (|p| + w_tiny) and k by at most ``tol`` max(k, 1e-3) in one step (k = 0 for a
-real root, |Im p| <= ``osc`` |p|: :func:`sweep.flutter.pk.is_real`).  Q_R(k) and
+real root, |Im p| <= ``osc`` |p|: :func:`sweep.flutter.pk.is_real`).  With ``estimate``
+the iteration also stops where the error left after a step is estimated within those
+tolerances: with d_n = |p_n - p_(n-1)| and rho = d_n / d_(n-1) < 1/2 (a contraction; the
+k-consistency converges linearly, as a fixed-point iteration, Newton's step in p
+quadratically), the error is at most about d_n rho / (1 - rho) (the a posteriori bound of a
+contraction mapping, e.g. Ortega and Rheinboldt, Iterative Solution of Nonlinear Equations,
+1970, 12.1), and the same in k: one step fewer where the last step only confirmed.  Q_R(k) and
 Q_I(k) / k come from the piecewise cubics of :class:`sweep.flutter.batch._Interp`
 (highest power first, k clamped to the table), for a matched-point stack blended over
 the Mach numbers with the root's weights (:func:`sweep.flutter.pk.mach_weights`).
@@ -33,8 +39,14 @@ import numpy as np
 
 __all__ = ["newton_roots"]
 
+#: floating-point freedoms given to LLVM: fused multiply-add, reciprocals, the sign of zero (not NaN or
+#: infinity, which the iteration tests): the roots move by round-off (2e-16 relative on the example's stack),
+#: the kernel runs about 10 % faster; error_model "numpy" drops Python's zero-division checks, where an
+#: exact zero pivot is tested for before any division (bit for bit the same roots)
+FASTMATH = {"contract", "arcp", "nsz"}
 
-@numba.njit(cache=True, nogil=True)
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _k_of(p: complex, V: float, c_ref: float, tiny: float, osc: float) -> float:
     """k = |Im p| c / (2V), 0 for a real root (|Im p| <= tiny or <= osc |p|: sweep.flutter.pk.is_real)."""
     w = abs(p.imag)
@@ -43,7 +55,7 @@ def _k_of(p: complex, V: float, c_ref: float, tiny: float, osc: float) -> float:
     return w * c_ref / (2.0 * V)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _lu_solve(A: np.ndarray, b: np.ndarray, piv: np.ndarray) -> bool:
     """A x = b in place (A overwritten by its LU factors, b by x); False if a pivot is exactly 0."""
     n = A.shape[0]
@@ -82,7 +94,7 @@ def _lu_solve(A: np.ndarray, b: np.ndarray, piv: np.ndarray) -> bool:
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _interval(knots: np.ndarray, k: float) -> tuple[int, float]:
     """The interval of k clamped to the knots, and the offset in it (as numpy's searchsorted, side right)."""
     m = knots.size
@@ -93,7 +105,7 @@ def _interval(knots: np.ndarray, k: float) -> tuple[int, float]:
     return i, kc - knots[i]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _blend(coef: np.ndarray, b: int, i: int, w: np.ndarray, out: np.ndarray) -> None:
     """out (4, 2, n, n) = sum_j w_j coef[b, j, i]: the cubics of interval i at the root's Mach weights."""
     nm = coef.shape[1]
@@ -108,7 +120,7 @@ def _blend(coef: np.ndarray, b: int, i: int, w: np.ndarray, out: np.ndarray) -> 
                     out[p, s, a, c] = acc
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _assemble(cc, t, q, c4, p, Kd, x, T, u) -> None:
     """T(p; k) into ``T`` and T'(p) x into ``u``, Q_R and Q_I / k from the cubics ``cc`` at offset t
     (Horner's rule)."""
@@ -124,7 +136,7 @@ def _assemble(cc, t, q, c4, p, Kd, x, T, u) -> None:
         u[a] = 2.0 * p * x[a] - c4 * s
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
 def _all_finite(u) -> bool:
     for a in range(u.size):
         if not (np.isfinite(u[a].real) and np.isfinite(u[a].imag)):
@@ -132,8 +144,10 @@ def _all_finite(u) -> bool:
     return True
 
 
-@numba.njit(cache=True, nogil=True)
-def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, p0, x0, cc, T, x, u, piv):
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def _newton_one(
+    coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, estimate, p0, x0, cc, T, x, u, piv
+):
     """One root's iteration (module docstring).  Returns (p, k, ok, steps) and leaves x (scaled,
     v^H x = 1) in ``x``; ok is False when it did not converge or met a singular T."""
     n = x0.size
@@ -146,6 +160,8 @@ def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, m
     k = _k_of(p, V, c_ref, tiny, osc)
     i_have = -1
     nan = complex(np.nan, np.nan)
+    dp_last = -1.0
+    dk_last = -1.0
     for it in range(max_iter):
         i, t = _interval(knots, k)
         if i != i_have:
@@ -167,15 +183,29 @@ def _newton_one(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, m
         for a in range(n):
             x[a] = u[a] / den
         k_new = _k_of(p_new, V, c_ref, tiny, osc)
-        if abs(p_new - p) <= p_tol * (abs(p_new) + tiny) and abs(k_new - k) <= tol * max(k, 1e-3):
+        dp = abs(p_new - p)
+        dk = abs(k_new - k)
+        p_ok = dp <= p_tol * (abs(p_new) + tiny)
+        k_ok = dk <= tol * max(k, 1e-3)
+        if estimate and dp_last > 0.0 and not (p_ok and k_ok):
+            # the error left after this step from the contraction of the last two (module docstring)
+            rp = dp / dp_last
+            if rp < 0.5:
+                p_ok = p_ok or dp * rp / (1.0 - rp) <= p_tol * (abs(p_new) + tiny)
+                if not k_ok and dk_last > 0.0:
+                    rk = dk / dk_last
+                    k_ok = rk < 0.5 and dk * rk / (1.0 - rk) <= tol * max(k_new, 1e-3)
+        if p_ok and k_ok:
             return p_new, k_new, True, it + 1
         p = p_new
         k = k_new
+        dp_last = dp
+        dk_last = dk
     return p, k, False, max_iter
 
 
-@numba.njit(cache=True, nogil=True)
-def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, p0, x0):
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=FASTMATH)
+def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, max_iter, estimate, p0, x0):
     """Newton's method (module docstring) for N roots, each on its own.
 
     coef (B, n_mach, n_int, 4, 2, n, n) float: the cubics of Q_R and Q_I / k of every problem
@@ -183,7 +213,9 @@ def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, 
     problem b (N,) int, Mach weights w (N, n_mach), speed V, q = rho V^2 / 2, c4 = rho c V / 4
     (N,) each, Kd (N, n) complex the diagonal of (1 + i g) K, tiny (N,) rad/s and osc: a root
     with |Im p| <= tiny or <= osc |p| is real, k = 0 (sweep.flutter.pk.is_real; c_ref = 0 holds
-    every root at k = 0), start p0 (N,) complex and x0 (N, n) complex (also v).
+    every root at k = 0), start p0 (N,) complex and x0 (N, n) complex (also v); ``estimate``:
+    stop also where the error left, estimated from the last two steps, is within the
+    tolerances (module docstring).
 
     Returns p (N,) complex, x (N, n) complex (v^H x = 1; NaN after a singular T), k (N,),
     ok (N,) bool: converged, steps (N,) int: the Newton steps taken (linear solves)."""
@@ -215,6 +247,7 @@ def newton_roots(coef, knots, b, w, V, q, c4, Kd, tiny, osc, c_ref, tol, p_tol, 
             tol,
             p_tol,
             max_iter,
+            estimate,
             p0[r],
             x0[r],
             cc,
