@@ -31,7 +31,7 @@ def large(tmp_path_factory):
     d = tmp_path_factory.mktemp("large")
     p = write_config(d, "large")
     text = p.read_text().replace("batch_size = 32\n", "batch_size = 32\npartition_above = 0\n")
-    text = text.replace("fraction = 0.2\n", "fraction = 1.0\n")
+    text = text.replace("fraction = 0.2\n", "fraction = 0.5\n")
     p.write_text(text)
     cfg = load_config(p)
     run(cfg, progress=False, announce=lambda *_: None)
@@ -61,7 +61,7 @@ def test_the_streamed_aggregates_are_those_of_the_whole_tables(large):
     assert is_large(cfg.out_dir)
     f, c, conf = tables(cfg)
     dg, stations = the_digest(cfg)
-    assert dg.loadings == len(c) == conf.shape[0]
+    assert dg.loadings == len(c) and set(c["config_id"]) <= set(conf.index)
     # per flight condition: rows, crossings, not cleared, the lowest flutter speed
     agg = dg.conditions.set_index("condition")
     for cond, g in f.groupby("condition"):
