@@ -147,3 +147,48 @@ def test_the_page_of_a_partitioned_run(large, monkeypatch):
     assert re.search(rf"{no:,} of {n:,} loadings NOT cleared", page)
     assert f"{len(f):,} loading-case-conditions solved" in page
     assert "loadings shown on this page" in page
+
+
+def test_the_page_of_a_partitioned_run_in_headless_chromium(large, monkeypatch, tmp_path):
+    """The capped page of a partitioned run loads in a real browser without console errors,
+    its verdict on the first screen and the loadings' table filled."""
+    import shutil
+
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    import sweep.report.explore as explore
+
+    from .test_report import CHROMEDRIVER, CHROMIUM, _chromium_or_skip
+
+    webdriver = _chromium_or_skip()
+    monkeypatch.setattr(explore, "MAX_LOADINGS", SHOWN)
+    path = write_report(large)
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = str(CHROMIUM)
+    profile = tmp_path / "profile"
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--window-size=1400,900",
+        f"--user-data-dir={profile}",
+    ):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(executable_path=str(CHROMEDRIVER)), options=opts)
+    try:
+        driver.get(path.resolve().as_uri())
+        assert driver.execute_script("return document.readyState") == "complete"
+        verdict = driver.find_element(By.CSS_SELECTOR, ".verdict")
+        assert verdict.is_displayed() and "NOT cleared" in verdict.text
+        rows = driver.find_elements(By.CSS_SELECTOR, "#loadings tbody tr")
+        assert len(rows) == SHOWN
+        severe = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+        assert not severe, severe
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
