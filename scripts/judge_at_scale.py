@@ -108,6 +108,12 @@ def judge(config: Path, out: Path) -> dict:
     peak.stop()
     clear = pq.ParquetFile(out / "clearance.parquet").metadata.num_rows
     del pd
+    if run is not None:  # the copy's run.json gets the judge's figures, as sweep run writes them
+        run["checks"] = [c.to_dict() for c in j.checks]
+        run["violations"] = j.violations
+        if j.flutter is not None:
+            run["flutter"] = j.flutter.to_dict()
+        (out / "run.json").write_text(json.dumps(run, indent=1))
     return {
         "judge_s": seconds,
         "judge_peak_rss_mb": peak.mb,
