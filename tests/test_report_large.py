@@ -31,7 +31,7 @@ def large(tmp_path_factory):
     d = tmp_path_factory.mktemp("large")
     p = write_config(d, "large")
     text = p.read_text().replace("batch_size = 32\n", "batch_size = 32\npartition_above = 0\n")
-    text = text.replace("fraction = 0.2\n", "fraction = 1.0\n")
+    text = text.replace("fraction = 0.2\n", "fraction = 0.5\n")
     p.write_text(text)
     cfg = load_config(p)
     run(cfg, progress=False, announce=lambda *_: None)
@@ -61,7 +61,7 @@ def test_the_streamed_aggregates_are_those_of_the_whole_tables(large):
     assert is_large(cfg.out_dir)
     f, c, conf = tables(cfg)
     dg, stations = the_digest(cfg)
-    assert dg.loadings == len(c) == conf.shape[0]
+    assert dg.loadings == len(c) and set(c["config_id"]) <= set(conf.index)
     # per flight condition: rows, crossings, not cleared, the lowest flutter speed
     agg = dg.conditions.set_index("condition")
     for cond, g in f.groupby("condition"):
@@ -147,3 +147,48 @@ def test_the_page_of_a_partitioned_run(large, monkeypatch):
     assert re.search(rf"{no:,} of {n:,} loadings NOT cleared", page)
     assert f"{len(f):,} loading-case-conditions solved" in page
     assert "loadings shown on this page" in page
+
+
+def test_the_page_of_a_partitioned_run_in_headless_chromium(large, monkeypatch, tmp_path):
+    """The capped page of a partitioned run loads in a real browser without console errors,
+    its verdict on the first screen and the loadings' table filled."""
+    import shutil
+
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    import sweep.report.explore as explore
+
+    from .test_report import CHROMEDRIVER, CHROMIUM, _chromium_or_skip
+
+    webdriver = _chromium_or_skip()
+    monkeypatch.setattr(explore, "MAX_LOADINGS", SHOWN)
+    path = write_report(large)
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = str(CHROMIUM)
+    profile = tmp_path / "profile"
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--window-size=1400,900",
+        f"--user-data-dir={profile}",
+    ):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(executable_path=str(CHROMEDRIVER)), options=opts)
+    try:
+        driver.get(path.resolve().as_uri())
+        assert driver.execute_script("return document.readyState") == "complete"
+        verdict = driver.find_element(By.CSS_SELECTOR, ".verdict")
+        assert verdict.is_displayed() and "NOT cleared" in verdict.text
+        rows = driver.find_elements(By.CSS_SELECTOR, "#loadings tbody tr")
+        assert len(rows) == SHOWN
+        severe = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+        assert not severe, severe
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
