@@ -112,6 +112,30 @@ def test_cluster_run_equals_the_local_run_and_ships_the_database_once_per_worker
     assert info["scheduler"] == lc.scheduler_address and info["cluster_threads"] == 2
 
 
+def test_the_client_and_the_scheduler_do_not_keep_the_finished_batches(cluster, tmp_path):
+    """distributed keeps the last 1,000 messages of each of its streams for debugging, and a
+    message under 1 MB is kept whole: with that default, the client held every task it had
+    submitted (up to ~440) and the scheduler, per worker, every task it had handed out (the
+    10^7 run's client grew 0.45 MB a task to 682 MB).  This LocalCluster's scheduler runs in
+    this process, beside the client, so the batches (sweep Tasks) still alive after a run of
+    about 100 tasks are those either one keeps: without the short logs, every one of them."""
+    import gc
+
+    from sweep.runner.cluster import MESSAGE_LOG
+    from sweep.runner.tasks import Task
+
+    lc, _client = cluster
+    cfg = load_config(write_config(tmp_path, "small", jobs=2, batch=BATCH))
+    s = run(cfg, progress=False, audit=0, announce=quiet, scheduler=lc.scheduler_address)
+    tasks = 2 * -(-s.configurations // BATCH)
+    gc.collect()
+    alive = sum(isinstance(o, Task) for o in gc.get_objects())
+    # three streams (the client's to the scheduler, the scheduler's to each of 2 workers) keep
+    # MESSAGE_LOG sends each; a send of one task's message is the rule (one task at a time per
+    # worker), a send of two is rare
+    assert tasks >= 80 and alive <= 3 * MESSAGE_LOG < tasks, (alive, tasks)
+
+
 def test_workers_that_do_not_see_the_parts_folder_send_the_bytes_to_the_client(cluster, local, local_cfg, tmp_path):
     """As on machines without a shared file system: the client writes every file, and
     they are the local run's byte for byte."""

@@ -31,7 +31,7 @@ import numpy as np
 import scipy
 from distributed import Client, KilledWorker, get_worker
 from distributed.comm import resolve_address
-from distributed.diagnostics.plugin import WorkerPlugin
+from distributed.diagnostics.plugin import SchedulerPlugin, WorkerPlugin
 
 from sweep import __version__
 from sweep.errors import InputError, SweepError
@@ -42,7 +42,16 @@ from sweep.runner.products import CaseData
 from sweep.runner.tasks import RUN_CODE, Task
 from sweep.runner.worker import PartResult, case_data, part_tables, peak_rss_mb
 
-__all__ = ["DaskBackend", "ShipDatabase", "connect", "environment", "WORKER_WAIT_S", "CONNECT_TIMEOUT_S"]
+__all__ = [
+    "DaskBackend",
+    "ShipDatabase",
+    "ShortMessageLogs",
+    "connect",
+    "environment",
+    "WORKER_WAIT_S",
+    "CONNECT_TIMEOUT_S",
+    "MESSAGE_LOG",
+]
 
 log = logging.getLogger("sweep.run")
 
@@ -51,6 +60,13 @@ WORKER_WAIT_S = 60.0
 #: how long a scheduler has to accept the connection and to say its first word (s); distributed's
 #: own connect waits without a limit for the first word of a peer that accepted and is silent
 CONNECT_TIMEOUT_S = 10.0
+#: how many of its latest messages each of distributed's batched streams keeps for debugging
+#: (``distributed.admin.low-level-log-length``, 1,000 by default).  A message under 1 MB is kept
+#: whole, and a task's message carries its batch (store codes and config IDs, about 0.45 MB at
+#: 8,192 loadings), so with the default the client keeps its last ~440 tasks' submissions and the
+#: scheduler, per worker, its last ~500 hand-outs: measured, the client grew 0.45 MB a task up to
+#: 682 MB and the scheduler to 715 MB (docs/cluster.md, "The client's memory")
+MESSAGE_LOG = 8
 
 
 def environment() -> dict:
@@ -167,6 +183,35 @@ class ShipDatabase(WorkerPlugin):
         return data
 
 
+def shorten_message_log(stream, length: int = MESSAGE_LOG) -> None:
+    """Keep only the ``length`` latest messages in a distributed batched stream's debugging
+    log (its ``recent_message_log``), the latest ones kept."""
+    from collections import deque
+
+    log_ = getattr(stream, "recent_message_log", None)
+    if log_ is not None and log_.maxlen != length:
+        stream.recent_message_log = deque(log_, maxlen=length)
+
+
+class ShortMessageLogs(SchedulerPlugin):
+    """On the scheduler: its streams to the workers keep only :data:`MESSAGE_LOG` messages in
+    their debugging logs, those of workers that join later included, so the scheduler does
+    not hold the batches of the last ~500 tasks it handed to each worker (its streams to the
+    clients carry only small results; those open now are shortened too).  Needs sweep
+    importable on the scheduler (docs/cluster.md)."""
+
+    name = "sweep-short-message-logs"
+
+    async def start(self, scheduler) -> None:
+        for stream in [*scheduler.stream_comms.values(), *scheduler.client_comms.values()]:
+            shorten_message_log(stream)
+
+    def add_worker(self, scheduler, worker: str) -> None:
+        stream = scheduler.stream_comms.get(worker)
+        if stream is not None:
+            shorten_message_log(stream)
+
+
 #: the file a client writes into its parts folder to find out whether its workers see that
 #: folder (a shared file system at the same path): it holds the run's nonce
 PROBE = ".cluster-probe"
@@ -254,12 +299,23 @@ class DaskBackend:
         #: the client's time writing the parts it received (s) and their bytes
         self.client_write_s = 0.0
         self.client_write_bytes = 0
+        #: whether the scheduler runs :class:`ShortMessageLogs` for this run
+        self.short_logs = False
 
     def start(self, db: Database, database_sha256: str, settings=None, cases: tuple[str, ...] = ()) -> None:
         """Send the database's arrays to every worker, now and on joining."""
         plugin = ShipDatabase(db, database_sha256)
         self.client.register_plugin(plugin, name=plugin.name)
         self.plugin = plugin.name
+        try:
+            self.client.register_plugin(ShortMessageLogs(), name=ShortMessageLogs.name)
+            self.short_logs = True
+        except Exception as exc:  # e.g. a scheduler without sweep: only its memory is at stake
+            log.warning(
+                "could not shorten the Dask scheduler's message logs (%s): it keeps its last 1,000 messages per "
+                "worker, about 0.5 GB per worker at 8,192 loadings a batch (install sweep on the scheduler)",
+                (str(exc).strip().splitlines() or [type(exc).__name__])[0],
+            )
         nthreads = self.client.nthreads()
         self.threads = sum(nthreads.values())
         log.info("Dask scheduler %s: %d worker(s), %d thread(s)", self.address, len(nthreads), self.threads)
@@ -333,6 +389,8 @@ class DaskBackend:
         try:
             if self.plugin is not None:
                 self.client.unregister_worker_plugin(self.plugin)  # the workers let go of the database
+            if self.short_logs:
+                self.client.unregister_scheduler_plugin(ShortMessageLogs.name)
         except Exception as exc:  # a scheduler gone by now: nothing left to free
             log.info("could not unregister %s: %s", self.plugin, exc)
         finally:
@@ -363,8 +421,12 @@ def connect(address: str, where: dict, jobs: int = 1) -> DaskBackend:
     why = probe(resolved, CONNECT_TIMEOUT_S)
     if why is not None:
         raise InputError(f"cannot connect to the Dask scheduler at {address}: {why}", **where)
+    import dask
+
     try:
-        client = Client(address, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
+        # the client's stream to the scheduler is made here: its message log is short (MESSAGE_LOG)
+        with dask.config.set({"distributed.admin.low-level-log-length": MESSAGE_LOG}):
+            client = Client(address, set_as_default=False, timeout=CONNECT_TIMEOUT_S)
     except (OSError, ValueError, TypeError) as exc:
         msg = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise InputError(f"cannot connect to the Dask scheduler at {address}: {msg}", **where) from None
