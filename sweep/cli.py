@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from sweep import __version__
-from sweep.errors import SweepError
+from sweep.errors import DamagedTableError, SweepError
 
 EXIT_INPUT = 2
 EXIT_AUDIT = 3
@@ -196,8 +196,15 @@ def out_of_memory(command: str, path: str | None) -> str:
 def damaged_table(exc: BaseException) -> bool:
     """Whether ``exc`` is pyarrow's word for a Parquet file that is not one (a table of
     reports/NAME damaged or replaced after its run): ArrowInvalid / ArrowIOError from
-    opening or reading it, which name the file."""
+    ``read_table`` / ``read_parquet``, which name the file (the openers that do not,
+    ``ParquetFile`` and ``read_schema``, go through :func:`sweep.io.dataset.parquet_file`,
+    which raises :class:`DamagedTableError`)."""
     return type(exc).__module__.startswith("pyarrow") and "arquet" in str(exc)
+
+
+def _run_again(a: argparse.Namespace) -> str:
+    """The hint after a damaged table's message: the run that rewrites it."""
+    return f"; run `sweep run {a.config}` again to rewrite it" if getattr(a, "config", None) else ""
 
 
 def _one_line(text: str) -> str:
@@ -322,6 +329,9 @@ def _main(a) -> int:
         # compute pins BLAS to one thread: parallelism comes from worker processes
         with one_blas_thread():
             return a.func(a)
+    except DamagedTableError as exc:
+        print(f"error: {_one_line(str(exc))}{_run_again(a)}", file=sys.stderr)
+        return EXIT_INPUT
     except SweepError as exc:
         print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_INPUT
@@ -340,8 +350,7 @@ def _main(a) -> int:
         if not damaged_table(exc):
             raise
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        again = f"; run `sweep run {a.config}` again to rewrite it" if getattr(a, "config", None) else ""
-        print(f"error: a damaged Parquet table: {first}{again}", file=sys.stderr)
+        print(f"error: a damaged Parquet table: {first}{_run_again(a)}", file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("interrupted: finished batches are kept; run the same command again to continue", file=sys.stderr)

@@ -12,7 +12,9 @@ exits with status 2.  The children say *where* the fault lies:
 - :class:`DatabaseError`: an HDF5 database is missing, truncated, corrupt or
   of another schema version (the message says what to run);
 - :class:`StorageError`: a file or folder cannot be written (a read-only or
-  full file system, a missing folder; the message names the path and the cause).
+  full file system, a missing folder; the message names the path and the cause);
+- :class:`DamagedTableError`: a result table of reports/NAME is not the Parquet
+  file its run wrote (damaged or replaced since; the message names the file).
 """
 
 from __future__ import annotations
@@ -47,3 +49,12 @@ class DatabaseError(SweepError):
 
 class StorageError(SweepError):
     """A file or folder that cannot be written: names the path and the cause."""
+
+
+class DamagedTableError(SweepError):
+    """A result table that pyarrow cannot open as Parquet: names the file and pyarrow's
+    reason; the command line adds how to rewrite it (run the sweep again)."""
+
+    def __init__(self, path: object, reason: str):
+        super().__init__(f"{path}: a damaged Parquet table ({reason})")
+        self.path = path

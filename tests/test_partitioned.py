@@ -16,8 +16,9 @@ import pandas as pd
 import pyarrow.dataset as ds
 import pytest
 
+from sweep.errors import DamagedTableError
 from sweep.inputs.config import load_config
-from sweep.io.dataset import MANIFEST, DatasetError, verify
+from sweep.io.dataset import MANIFEST, DatasetError, read_schema, verify
 from sweep.runner.pipeline import run
 
 from .test_engine import canonical, write_config
@@ -142,6 +143,18 @@ def test_a_deleted_copied_or_changed_file_is_caught(runs, tmp_path):
     (d / MANIFEST).write_text(json.dumps(m))
     with pytest.raises(DatasetError, match="twice"):
         verify(d)
+
+
+def test_a_part_that_is_not_parquet_is_named_by_the_reader(runs, tmp_path):
+    """pyarrow's words for a bad footer do not say which file; the folder's reader does."""
+    _, part = runs
+    d = tmp_path / "frequencies.parquet"
+    shutil.copytree(part.out_dir / "frequencies.parquet", d)
+    first = json.loads((d / MANIFEST).read_text())["files"][0]["file"]
+    assert read_schema(d).names[:1] == ["config_id"]
+    (d / first).write_bytes(b"PAR1garbagePAR1")
+    with pytest.raises(DamagedTableError, match=rf"{first}: a damaged Parquet table \(.*15 bytes"):
+        read_schema(d)
 
 
 def test_a_resumed_run_writes_the_uninterrupted_runs_folder_byte_for_byte(runs, tmp_path):

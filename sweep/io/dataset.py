@@ -42,10 +42,20 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from sweep.errors import SweepError
+from sweep.errors import DamagedTableError, SweepError
 from sweep.io.atomic import temporary_name, write_bytes
 
-__all__ = ["MANIFEST", "DatasetError", "DatasetWriter", "Manifest", "verify", "is_dataset", "read_schema", "replace"]
+__all__ = [
+    "MANIFEST",
+    "DatasetError",
+    "DatasetWriter",
+    "Manifest",
+    "verify",
+    "is_dataset",
+    "parquet_file",
+    "read_schema",
+    "replace",
+]
 
 MANIFEST = "_manifest.json"
 #: the manifest's format (its key ``format``)
@@ -281,12 +291,24 @@ def _check_strays(root: Path, listed: set[str]) -> None:
             )
 
 
-def read_schema(path: str | Path):
-    """The Arrow schema of a table, a file or a dataset folder."""
+def parquet_file(path: str | Path):
+    """``pyarrow.parquet.ParquetFile`` of one file, a file that is not Parquet raising
+    :class:`~sweep.errors.DamagedTableError` naming it (pyarrow's own message for a bad
+    footer, "Parquet file size is 15 bytes, smaller than ...", does not say which file)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
+    try:
+        return pq.ParquetFile(path)
+    except (pa.ArrowException, ValueError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise DamagedTableError(path, first) from None
+
+
+def read_schema(path: str | Path):
+    """The Arrow schema of a table, a file or a dataset folder."""
     p = Path(path)
     if p.is_dir():
         entries = json.loads((p / MANIFEST).read_bytes())["files"]
-        return pq.read_schema(p / entries[0]["file"])
-    return pq.read_schema(p)
+        return parquet_file(p / entries[0]["file"]).schema_arrow
+    return parquet_file(p).schema_arrow

@@ -1713,8 +1713,10 @@ def mirrored_table(
 
 
 def units_of(path: str | Path) -> dict:
-    """Column -> units of a sweep Parquet file."""
-    md = pq.read_schema(path).metadata or {}
+    """Column -> units of a sweep Parquet table (a file or a dataset folder)."""
+    from sweep.io.dataset import read_schema
+
+    md = read_schema(path).metadata or {}
     return json.loads(md.get(b"sweep.units", b"{}"))
 
 

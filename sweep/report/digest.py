@@ -65,7 +65,7 @@ def _sample_key(h: np.ndarray) -> np.ndarray:
 def _chunks(path: Path, columns: list[str]) -> Iterator[pd.DataFrame]:
     """A table's rows in bounded pieces with ``columns`` (those it has): a dataset folder
     file by file, a single file row group by row group (at most ``_ROWS`` rows)."""
-    from sweep.io.dataset import MANIFEST, is_dataset, read_schema
+    from sweep.io.dataset import MANIFEST, is_dataset, parquet_file, read_schema
 
     names = set(read_schema(path).names)
     cols = [c for c in columns if c in names]
@@ -73,7 +73,7 @@ def _chunks(path: Path, columns: list[str]) -> Iterator[pd.DataFrame]:
         for e in json.loads((path / MANIFEST).read_bytes())["files"]:
             yield pq.read_table(path / e["file"], columns=cols).to_pandas()
         return
-    f = pq.ParquetFile(path)
+    f = parquet_file(path)
     for b in f.iter_batches(batch_size=_ROWS, columns=cols):
         yield pa.Table.from_batches([b]).to_pandas()
 

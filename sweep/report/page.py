@@ -882,10 +882,10 @@ def _flutter_tables(out: Path) -> tuple[pd.DataFrame | None, pd.DataFrame | None
 
 def _flutter_violations(path: Path) -> int:
     """The rows of violations.parquet of type flutter, counted one row group at a time."""
-    import pyarrow.parquet as pq
+    from sweep.io.dataset import parquet_file
 
     n = 0
-    for b in pq.ParquetFile(path).iter_batches(batch_size=65_536, columns=["type"]):
+    for b in parquet_file(path).iter_batches(batch_size=65_536, columns=["type"]):
         n += int((b.column(0).to_pandas().astype(str) == "flutter").sum())
     return n
 
@@ -901,9 +901,10 @@ def station_columns(path: Path) -> list[str]:
     store name or ``empty`` per loading), in file order; ``mirror_of``, ``status`` and the
     numbers are not stations."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
-    schema = pq.read_schema(path)
+    from sweep.io.dataset import read_schema
+
+    schema = read_schema(path)
     return [n for n in schema.names if pa.types.is_dictionary(schema.field(n).type)]
 
 
