@@ -40,6 +40,10 @@ def test_flutter_section_replaced_and_other_sections_kept(tmp_path):
     assert text.startswith(OTHER)
     assert "first" not in text and "### sub" not in text  # the subsections belong to the replaced section
     assert text.count("## Flutter") == 1 and "second" in text
+    # a section replaced in the middle of the file keeps a blank line before the next heading
+    path.write_text("# B\n\n## Sweep\n\nold\n\n## Flutter\n\nkept\n")
+    bench._replace_section(path, "## Sweep\n", "## Sweep\n\nnew\n")
+    assert path.read_text() == "# B\n\n## Sweep\n\nnew\n\n## Flutter\n\nkept\n"
 
 
 def _canned() -> dict:

@@ -69,7 +69,8 @@ def blas() -> str:
 
 
 def replace_section(path: Path, heading: str, text: str) -> None:
-    """Replace the section starting at ``heading`` (up to the next '## ') or append it."""
+    """Replace the section starting at ``heading`` (up to the next '## ') or append it;
+    the replaced section ends in one blank line before the heading that follows it."""
     old = (
         path.read_text()
         if path.exists()
@@ -80,7 +81,7 @@ def replace_section(path: Path, heading: str, text: str) -> None:
         new = old.rstrip("\n") + "\n\n" + text
     else:
         nxt = old.find("\n## ", start + len(heading))
-        new = old[:start] + text + (old[nxt + 1 :] if nxt >= 0 else "")
+        new = old[:start] + (text.rstrip("\n") + "\n\n" + old[nxt + 1 :] if nxt >= 0 else text)
     from sweep.io.atomic import write_text
 
     write_text(path, new)
