@@ -85,12 +85,80 @@ class Task:
     def size(self) -> int:
         return len(self.config_ids)
 
+    def __getstate__(self) -> dict:
+        """The task as it travels to a worker (pickle: loky's processes, Dask's
+        scheduler): the store codes in the narrowest unsigned integer type that holds
+        them and the config IDs as 8 bytes each (their 16 hex digits), so that a batch of
+        8,192 loadings on 4 stations is about 100 kB, not the 0.45 MB of int64 codes and
+        Python strings (docs/cluster.md, "The client's memory").  :meth:`__setstate__`
+        restores every field exactly: dtype, values, IDs."""
+        state = dict(self.__dict__)
+        state["codes"] = _Codes.pack(self.codes)
+        for name in ("config_ids", "mirrored"):
+            state[name] = _pack_ids(state[name])
+        if self.copies:
+            state["copies"] = tuple(_pack_ids(c) for c in zip(*self.copies, strict=True))
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        if isinstance(state["codes"], _Codes):
+            state["codes"] = state["codes"].unpack()
+        for name in ("config_ids", "mirrored"):
+            state[name] = _unpack_ids(state[name])
+        if state["copies"] and not isinstance(state["copies"][0][0], str):
+            state["copies"] = tuple(zip(*(_unpack_ids(c) for c in state["copies"]), strict=True))
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+
     def solved(self) -> Task:
         """This task restricted to the loadings it solves."""
         if self.solve is None or bool(self.solve.all()):
             return self
         keep = np.nonzero(self.solve)[0]
         return replace(self, codes=self.codes[keep], config_ids=tuple(self.config_ids[i] for i in keep), solve=None)
+
+
+@dataclass(frozen=True)
+class _Codes:
+    """Store codes packed for shipping: the values in ``packed`` (the narrowest unsigned
+    type), the array's own dtype in ``dtype``."""
+
+    packed: np.ndarray
+    dtype: str
+
+    @classmethod
+    def pack(cls, codes: np.ndarray) -> _Codes | np.ndarray:
+        if codes.dtype.kind not in "iu" or codes.size == 0 or int(codes.min()) < 0:
+            return codes
+        top = int(codes.max())
+        narrow = next(t for t in (np.uint8, np.uint16, np.uint32, np.uint64) if top <= np.iinfo(t).max)
+        return cls(np.ascontiguousarray(codes, dtype=narrow), codes.dtype.str)
+
+    def unpack(self) -> np.ndarray:
+        return self.packed.astype(np.dtype(self.dtype))
+
+
+def _pack_ids(ids: tuple[str, ...]) -> tuple[str, ...] | bytes:
+    """Config IDs (16 lowercase hex digits each, :func:`sweep.loadings.space.config_id`)
+    as their bytes, 8 each; any other tuple as it is (so the round trip is exact)."""
+    if not ids or not all(type(i) is str and len(i) == 16 for i in ids):
+        return ids
+    text = "".join(ids)
+    if text != text.lower():
+        return ids
+    try:
+        raw = bytes.fromhex(text)
+    except ValueError:
+        return ids
+    return raw if len(raw) == 8 * len(ids) else ids  # fromhex skips whitespace: then not hex
+
+
+def _unpack_ids(packed: tuple[str, ...] | bytes) -> tuple[str, ...]:
+    if not isinstance(packed, bytes):
+        return packed
+    text = packed.hex()
+    return tuple(text[i : i + 16] for i in range(0, len(text), 16))
 
 
 class PartsFolder:
