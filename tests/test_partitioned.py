@@ -18,7 +18,7 @@ import pytest
 
 from sweep.errors import DamagedTableError
 from sweep.inputs.config import load_config
-from sweep.io.dataset import MANIFEST, DatasetError, read_schema, verify
+from sweep.io.dataset import MANIFEST, DatasetError, read_matching, read_schema, verify
 from sweep.runner.pipeline import run
 
 from .test_engine import canonical, write_config
@@ -155,6 +155,37 @@ def test_a_part_that_is_not_parquet_is_named_by_the_reader(runs, tmp_path):
     (d / first).write_bytes(b"PAR1garbagePAR1")
     with pytest.raises(DamagedTableError, match=rf"{first}: a damaged Parquet table \(.*15 bytes"):
         read_schema(d)
+
+
+def _as_text(f: pd.DataFrame) -> pd.DataFrame:
+    """Rows in one order with every column as text (categories' order and string dtypes aside)."""
+    f = f.astype(str)
+    return f.sort_values(list(f.columns)).reset_index(drop=True)
+
+
+def test_read_matching_gives_the_rows_pyarrows_filter_gives(runs):
+    """read_matching (row group by row group) against pandas' read_parquet with pyarrow's
+    ``filters``, on the merged file, on the folder and on configurations.parquet."""
+    one, part = runs
+    conf = pd.read_parquet(part.out_dir / "configurations.parquet")
+    ids = set(conf.config_id.iloc[[0, 5, 77, len(conf) - 1]]) | {"not-an-id"}
+    for path in (one.out_dir / "frequencies.parquet", part.out_dir / "frequencies.parquet"):
+        cols = ["case", "mode", "frequency_hz"]  # without the key column: it is read, not returned
+        got = read_matching(path, "config_id", ids, cols)
+        ref = pd.read_parquet(path, columns=["config_id", *cols], filters=[("config_id", "in", sorted(ids))])
+        assert list(got.columns) == cols and len(got) == 4 * 2 * 12
+        pd.testing.assert_frame_equal(_as_text(got), _as_text(ref[cols]))
+        # a dictionary-encoded key
+        got = read_matching(path, "case", {"antisymmetric"}, ["config_id", "case", "mode"])
+        ref = pd.read_parquet(path, columns=["config_id", "case", "mode"], filters=[("case", "==", "antisymmetric")])
+        assert len(got) == len(conf) * 12
+        pd.testing.assert_frame_equal(_as_text(got), _as_text(ref))
+    path = part.out_dir / "configurations.parquet"
+    got = read_matching(path, "config_id", ids)
+    pd.testing.assert_frame_equal(_as_text(got), _as_text(conf[conf.config_id.isin(ids)]))
+    none = read_matching(path, "config_id", set())
+    assert none.empty and list(none.columns) == list(conf.columns)
+    assert none.dtypes.astype(str).tolist() == conf.dtypes.astype(str).tolist()
 
 
 def test_a_resumed_run_writes_the_uninterrupted_runs_folder_byte_for_byte(runs, tmp_path):

@@ -294,15 +294,48 @@ def _check_strays(root: Path, listed: set[str]) -> None:
 def parquet_file(path: str | Path):
     """``pyarrow.parquet.ParquetFile`` of one file, a file that is not Parquet raising
     :class:`~sweep.errors.DamagedTableError` naming it (pyarrow's own message for a bad
-    footer, "Parquet file size is 15 bytes, smaller than ...", does not say which file)."""
+    footer, "Parquet file size is 15 bytes, smaller than ...", does not say which file).
+    Opened without pyarrow's pre-buffering, so that reading it batch by batch holds one row
+    group: with it, ``iter_batches`` over a 10^7-row configurations.parquet held 110 MB of
+    buffers ahead (5.6 MB without, and no slower: 0.51-0.55 s against 0.57-0.72 s for the scan)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     try:
-        return pq.ParquetFile(path)
+        return pq.ParquetFile(path, pre_buffer=False)
     except (pa.ArrowException, ValueError) as exc:
         first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise DamagedTableError(path, first) from None
+
+
+def read_matching(path: str | Path, column: str, values, columns: list[str] | None = None):
+    """The rows of a table (a file or a dataset folder) whose ``column`` is one of
+    ``values``, as a pandas DataFrame with ``columns`` (default: all), read one row group at
+    a time: its memory is a row group and the matches, not the table's columns, which
+    pyarrow's own ``filters`` read ahead (264 MB over the process's start for 20 of the
+    10,556,001 loadings of cluster-1e7's configurations.parquet, against 32 MB this way).
+    No ``values``: no rows (the table's columns, empty)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    p = Path(path)
+    schema = read_schema(p)
+    cols = list(columns) if columns is not None else list(schema.names)
+    read = cols if column in cols else [column, *cols]
+    want = pa.array(sorted({str(v) for v in values}), pa.string())
+    files = [p / e["file"] for e in json.loads((p / MANIFEST).read_bytes())["files"]] if p.is_dir() else [p]
+    batches = []
+    for f in files if len(want) else []:
+        for b in parquet_file(f).iter_batches(batch_size=65_536, columns=read):
+            key = b.column(read.index(column))
+            hit = pc.is_in(key if key.type == pa.string() else key.cast(pa.string()), value_set=want)
+            if pc.any(hit).as_py():
+                batches.append(b.filter(hit))
+    if batches:
+        table = pa.Table.from_batches(batches)
+    else:
+        table = pa.schema([schema.field(c) for c in read], metadata=schema.metadata).empty_table()
+    return table.select(cols).to_pandas()
 
 
 def read_schema(path: str | Path):

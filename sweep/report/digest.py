@@ -34,6 +34,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from sweep.io.dataset import read_matching
+
 __all__ = ["Digest", "digest", "is_large", "MARGIN_BIN"]
 
 #: margin histogram bin, % (the medians of "Flutter by station store" are exact to this)
@@ -213,9 +215,7 @@ def digest(out: Path, info, stations: list[str], cases: list[str], *, shown_max:
         named |= {x for x in fp.conditions["at"] if isinstance(x, str)}
     for m in modes.values():
         named |= set(m["argmin"]) | set(m["argmax"])
-    conf_rows = pd.read_parquet(
-        out / "configurations.parquet", filters=[("config_id", "in", sorted(named))] if named else None
-    ).set_index("config_id")
+    conf_rows = read_matching(out / "configurations.parquet", "config_id", named).set_index("config_id")
     empty = pd.DataFrame()
     return Digest(
         loadings=0 if cl is None else cl.loadings,

@@ -911,13 +911,12 @@ def station_columns(path: Path) -> list[str]:
 def _modes_for(fpath: Path, rows: pd.DataFrame) -> pd.DataFrame | None:
     """frequencies.parquet's candidate, candidate_mac, store_energy_fraction and station_max
     for the loadings of ``rows`` (read for those loadings only)."""
-    from sweep.io.dataset import read_schema
+    from sweep.io.dataset import read_matching, read_schema
 
     cols = ["config_id", "case", "mode", "candidate", "candidate_mac", "store_energy_fraction", "station_max"]
     if not set(cols) <= set(read_schema(fpath).names) or rows.empty:
         return None
-    ids = sorted(set(rows["config_id"].astype(str)))
-    m = pd.read_parquet(fpath, columns=cols, filters=[("config_id", "in", ids)])
+    m = read_matching(fpath, "config_id", set(rows["config_id"].astype(str)), cols)
     m = m.astype({"config_id": str, "case": str, "candidate": object, "station_max": object})
     m["mode"] = m["mode"].astype(float)
     return m

@@ -508,12 +508,11 @@ def _judge_flutter(out: Path, spec, stations: Sequence[str], violations: _Out) -
         for o in outs:
             o.abort()
         raise
-    ids = sorted({str(c) for m in least.values() for c in m["config_id"]})
-    conf = pd.read_parquet(
-        out / "configurations.parquet",
-        columns=["config_id", *stations],
-        filters=[("config_id", "in", ids)] if ids else None,
-    ).set_index("config_id")
+    from sweep.io.dataset import read_matching
+
+    ids = {str(c) for m in least.values() for c in m["config_id"]}
+    conf = read_matching(out / "configurations.parquet", "config_id", ids, ["config_id", *stations])
+    conf = conf.set_index("config_id")
     return tally.summary(spec, _criticals(least, conf, stations, LEAST_CLEARED))
 
 
